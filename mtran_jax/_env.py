@@ -1,0 +1,14 @@
+"""Process defaults that must be set before jax or mujoco are imported.
+
+- XLA's CPU fusion emitters make MJX about 100x slower on the CPU; we turn them off
+  when the user has not set XLA_FLAGS (the flag only affects the CPU backend).
+- Headless rendering through EGL unless MUJOCO_GL is set.
+"""
+
+import os
+
+CPU_XLA_FLAGS = "--xla_cpu_use_fusion_emitters=false"
+
+if "XLA_FLAGS" not in os.environ:
+    os.environ["XLA_FLAGS"] = CPU_XLA_FLAGS
+os.environ.setdefault("MUJOCO_GL", "egl")

@@ -1,0 +1,68 @@
+"""Offscreen pictures and videos with MuJoCo's renderer (headless: EGL, else OSMesa)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .errors import MtranError  # noqa: E402
+
+
+def _camera(m: mujoco.MjModel, d: mujoco.MjData, distance: float | None = None) -> mujoco.MjvCamera:
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = d.subtree_com[1]
+    radius = float(np.max(np.linalg.norm(d.xpos[1:] - d.subtree_com[1], axis=1)))
+    cam.distance = distance or 3.0 * radius + 0.3
+    cam.azimuth, cam.elevation = 135.0, -25.0
+    return cam
+
+
+def frames(m: mujoco.MjModel, qpos: np.ndarray, width=480, height=360, distance=None) -> list[np.ndarray]:
+    """Renders one RGB frame per row of ``qpos`` (a tracking camera on the COM)."""
+    d = mujoco.MjData(m)
+    try:
+        r = mujoco.Renderer(m, height, width)
+    except Exception as e:  # no GL on this machine
+        raise MtranError(f"offscreen rendering unavailable ({e}); install libegl1 or libosmesa6") from None
+    out = []
+    with r:
+        for q in np.atleast_2d(qpos):
+            d.qpos[:] = q
+            mujoco.mj_forward(m, d)
+            r.update_scene(d, camera=_camera(m, d, distance))
+            out.append(r.render().copy())
+    return out
+
+
+def picture(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, width=480, height=360) -> Path:
+    """A PNG of the robot at ``qpos``."""
+    from PIL import Image
+
+    img = frames(m, qpos, width, height)[0]
+    Image.fromarray(img).save(path)
+    return Path(path)
+
+
+def video(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, fps: int = 30, width=320, height=240) -> Path:
+    """An MP4 (ffmpeg) or, where no encoder is available, a GIF of the trajectory."""
+    from PIL import Image
+
+    imgs = frames(m, qpos, width, height)
+    path = Path(path)
+    if shutil.which("ffmpeg") and path.suffix == ".mp4":
+        cmd = ["ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
+               "-s", f"{width}x{height}", "-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p", str(path)]
+        subprocess.run(cmd, input=np.stack(imgs).tobytes(), check=True)
+        return path
+    path = path.with_suffix(".gif")
+    pil = [Image.fromarray(i) for i in imgs]
+    pil[0].save(path, save_all=True, append_images=pil[1:], duration=int(1000 / fps), loop=0)
+    return path

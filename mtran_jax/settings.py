@@ -1,0 +1,161 @@
+"""Settings: every constant of the paper in one namespaced tree (Tables I and III).
+
+The tree is plain JSON (``defaults.json`` in the package); keys are ``namespace.name``
+(``cpg.a`` is the CPG coupling gain, ``fitness.a`` the length weight of eq. 7).
+A run freezes its tree and saves it beside its checkpoints.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .errors import MtranError
+
+Settings = dict[str, dict[str, Any]]
+
+_CHOICES = {
+    "physics.integrator": ("euler", "implicitfast", "rk4", "implicit"),
+    "physics.solver": ("newton", "cg"),
+    "physics.collision": ("mesh", "box"),
+    "physics.terrain": ("normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"),
+    "episode.heading": ("free", "fixed"),
+    "ga.network": ("global", "local"),
+    "run.optimizer": ("ga", "es"),
+    "run.backend": ("auto", "mjx", "cpu"),
+}
+
+
+def defaults() -> Settings:
+    """The default tree (Table I, Table III and our documented choices)."""
+    text = resources.files("mtran_jax").joinpath("defaults.json").read_text()
+    return json.loads(text)
+
+
+def _coerce(key: str, value: Any, default: Any) -> Any:
+    if isinstance(default, bool):
+        if isinstance(value, str):
+            if value.lower() in ("true", "1", "yes"):
+                return True
+            if value.lower() in ("false", "0", "no"):
+                return False
+        elif isinstance(value, bool):
+            return value
+        raise MtranError(f"setting {key}: expected true or false, got {value!r}")
+    if isinstance(default, int):
+        try:
+            out = int(value) if not isinstance(value, float) else None
+        except (TypeError, ValueError):
+            out = None
+        if out is None or isinstance(value, bool):
+            raise MtranError(f"setting {key}: expected an integer, got {value!r}")
+        return out
+    if isinstance(default, float):
+        try:
+            if isinstance(value, bool):
+                raise ValueError
+            return float(value)
+        except (TypeError, ValueError):
+            raise MtranError(f"setting {key}: expected a number, got {value!r}") from None
+    value = str(value)
+    if key in _CHOICES and value not in _CHOICES[key]:
+        raise MtranError(f"setting {key}: {value!r} is not one of {', '.join(_CHOICES[key])}")
+    return value
+
+
+def _set(tree: Settings, key: str, value: Any) -> None:
+    ns, _, name = key.partition(".")
+    if ns not in tree or not name or name not in tree[ns]:
+        known = sorted(f"{n}.{k}" for n in tree for k in tree[n])
+        close = [k for k in known if k.split(".")[-1] == key.split(".")[-1] or k.startswith(key)]
+        hint = f" (did you mean {', '.join(close[:3])}?)" if close else ""
+        raise MtranError(f"unknown setting {key!r}{hint}")
+    tree[ns][name] = _coerce(key, value, tree[ns][name])
+
+
+def override(tree: Settings, pairs: dict[str, Any] | list[str]) -> Settings:
+    """Returns a copy of ``tree`` with ``{"ns.key": value}`` or ``["ns.key=value"]`` applied."""
+    out = copy.deepcopy(tree)
+    if isinstance(pairs, list):
+        items = []
+        for p in pairs:
+            if "=" not in p:
+                raise MtranError(f"--set {p!r}: expected KEY=VALUE, e.g. ga.population=50")
+            k, _, v = p.partition("=")
+            items.append((k.strip(), v.strip()))
+    else:
+        items = list(pairs.items())
+    for k, v in items:
+        _set(out, k, v)
+    validate(out)
+    return out
+
+
+def from_file(path: str | Path, base: Settings | None = None) -> Settings:
+    """Reads a (partial) settings tree from JSON, on top of ``base`` (default: defaults)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise MtranError(f"settings file {path}: not found") from None
+    except json.JSONDecodeError as e:
+        raise MtranError(f"settings file {path}: invalid JSON at line {e.lineno}: {e.msg}") from None
+    if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
+        raise MtranError(f"settings file {path}: expected {{namespace: {{key: value}}}}")
+    flat = {f"{ns}.{k}": v for ns, d in data.items() for k, v in d.items()}
+    return override(base or defaults(), flat)
+
+
+def validate(tree: Settings) -> None:
+    """Refuses impossible values with a line naming the key."""
+    ga = tree["ga"]
+    checks = [
+        (ga["population"] >= 4, "ga.population", "must be at least 4"),
+        (0.0 < ga["s_rate"] < 1.0, "ga.s_rate", "must be in (0, 1)"),
+        (0.0 <= ga["m_rate"] <= 1.0, "ga.m_rate", "must be in [0, 1]"),
+        (0.0 <= ga["weight_mutation"] <= 1.0, "ga.weight_mutation", "must be in [0, 1]"),
+        (ga["init_sigma"] >= 0.0, "ga.init_sigma", "must not be negative"),
+        (ga["crossover_points"] >= 1, "ga.crossover_points", "must be at least 1"),
+        (ga["generations"] >= 1, "ga.generations", "must be at least 1"),
+        (ga["stop_window"] >= 2, "ga.stop_window", "must be at least 2"),
+        (ga["stop_tolerance"] >= 0.0, "ga.stop_tolerance", "must not be negative"),
+        (tree["physics"]["timestep"] > 0, "physics.timestep", "must be positive"),
+        (tree["episode"]["seconds"] > 0, "episode.seconds", "must be positive"),
+        (tree["episode"]["control_dt"] > 0, "episode.control_dt", "must be positive"),
+        (tree["cpg"]["tau"] > 0 and tree["cpg"]["tau_prime"] > 0, "cpg.tau", "must be positive"),
+        (tree["motor"]["no_load_speed"] > 0, "motor.no_load_speed", "must be positive"),
+        (tree["physics"]["iterations"] >= 1, "physics.iterations", "must be at least 1"),
+        (tree["run"]["runs"] >= 1, "run.runs", "must be at least 1"),
+        (tree["run"]["checkpoint_every"] >= 1, "run.checkpoint_every", "must be at least 1"),
+    ]
+    for ok, key, why in checks:
+        if not ok:
+            raise MtranError(f"setting {key}: {why}")
+    if ga["population"] - survivors(tree) < 1:
+        raise MtranError(
+            f"setting ga.population: {ga['population']} leaves no place for children "
+            f"with ga.s_rate={ga['s_rate']}"
+        )
+    steps = tree["episode"]["control_dt"] / tree["physics"]["timestep"]
+    if abs(steps - round(steps)) > 1e-6:
+        raise MtranError(
+            "setting physics.timestep: must divide episode.control_dt "
+            f"({tree['episode']['control_dt']}) into whole substeps"
+        )
+
+
+def survivors(tree: Settings) -> int:
+    """floor(s_rate * population), at least 2 (Table I s_rate)."""
+    return max(2, int(tree["ga"]["s_rate"] * tree["ga"]["population"]))
+
+
+def substeps(tree: Settings) -> int:
+    """Physics steps per 15 ms control step."""
+    return int(round(tree["episode"]["control_dt"] / tree["physics"]["timestep"]))
+
+
+def control_steps(tree: Settings) -> int:
+    """Control steps per episode (1000 for 15 s at 15 ms)."""
+    return int(round(tree["episode"]["seconds"] / tree["episode"]["control_dt"]))
