@@ -212,8 +212,16 @@ def _terrain(cfg: Settings) -> list[str]:
     return out
 
 
-def build_xml(morph: Morphology, cfg: Settings | None = None, lift: float | None = None) -> str:
-    """The MJCF text of a configuration (``lift``: root height; None = rest on ground)."""
+def build_xml(
+    morph: Morphology, cfg: Settings | None = None, lift: float | None = None, connection_sensors: bool = True
+) -> str:
+    """The MJCF text of a configuration.
+
+    ``lift``: None rests the robot on the ground in its posture (an ``init`` keyframe).
+    ``connection_sensors``: a force and a torque sensor at every rigid connection (analysis;
+    the evaluators leave them out, they cost a post-constraint pass each step).
+    The first sensor is always ``com``, the robot's centre of mass.
+    """
     cfg = cfg or defaults()
     w = _Writer(morph, cfg)
     phy, mot = cfg["physics"], cfg["motor"]
@@ -234,8 +242,8 @@ def build_xml(morph: Morphology, cfg: Settings | None = None, lift: float | None
     for a, p in w.closures:
         equality.append(f'    <weld name="loop_{w.name(a)}_{w.name(p)}" body1="{w.name(a)}" body2="{w.name(p)}"/>')
         excludes.append(f'    <exclude body1="{w.name(a)}" body2="{w.name(p)}"/>')
-    sensors = []
-    for s in w.sites:
+    sensors = [f'    <subtreecom name="com" body="{w.name(root)}"/>']
+    for s in w.sites if connection_sensors else []:
         sensors += [f'    <force name="{s}_force" site="{s}"/>', f'    <torque name="{s}_torque" site="{s}"/>']
     verts = _d_shape(w.h)
     integ = {"euler": "Euler", "implicitfast": "implicitfast", "rk4": "RK4", "implicit": "implicit"}[phy["integrator"]]
@@ -269,8 +277,7 @@ def build_xml(morph: Morphology, cfg: Settings | None = None, lift: float | None
     if equality:
         xml += ["  <equality>", *equality, "  </equality>"]
     xml += ["  <actuator>", *actuators, "  </actuator>"]
-    if sensors:
-        xml += ["  <sensor>", *sensors, "  </sensor>"]
+    xml += ["  <sensor>", *sensors, "  </sensor>"]
     xml.append("</mujoco>")
     text = "\n".join(xml)
     text = text.replace('<geom name="floor" class="ground"', '<geom name="floor" class="ground" material="grid"', 1)
@@ -316,9 +323,9 @@ def _rest_on_ground(text: str, morph: Morphology) -> str:
     return text.replace("  <actuator>", f"  <keyframe>\n{mid}\n  </keyframe>\n  <actuator>", 1)
 
 
-def build_model(morph: Morphology, cfg: Settings | None = None) -> mujoco.MjModel:
+def build_model(morph: Morphology, cfg: Settings | None = None, connection_sensors: bool = True) -> mujoco.MjModel:
     """Compiled MjModel of the configuration; checks closed loops close in the posture."""
-    m = mujoco.MjModel.from_xml_string(build_xml(morph, cfg))
+    m = mujoco.MjModel.from_xml_string(build_xml(morph, cfg, connection_sensors=connection_sensors))
     check_loops(m, morph)
     return m
 

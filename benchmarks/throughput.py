@@ -1,0 +1,144 @@
+"""Population evaluation throughput: MJX (GPU or CPU) against the CPU backend, same host.
+
+Times one episode of ``--seconds`` for each configuration and population; physics
+steps/s = population x control steps x substeps / wall time; seconds per generation of
+15 s episodes are the measured time scaled by 15 / seconds (said so in the output).
+Compile time (lower + compile) is reported apart from the steady state (best of
+``--repeats`` runs). Writes one JSON with the host, card and versions.
+
+  python benchmarks/throughput.py --configs four_legged --pops 150 1500 --out bench.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import mtran_jax  # noqa: F401  (process defaults first)
+import jax
+import mujoco
+import numpy as np
+
+from mtran_jax import cpu_backend, episode, genome, mjcf, morphology, rollout, settings
+
+
+def host_info() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    dev = jax.devices()[0]
+    return {
+        "cpu": cpu,
+        "cores": os.cpu_count(),
+        "device": dev.device_kind,
+        "platform": dev.platform,
+        "jax": jax.__version__,
+        "mujoco": mujoco.__version__,
+        "python": sys.version.split()[0],
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+    }
+
+
+def peak_memory() -> float | None:
+    stats = jax.devices()[0].memory_stats() or {}
+    b = stats.get("peak_bytes_in_use")
+    return None if b is None else b / 2**20
+
+
+def setup(config: str, cfg):
+    morph = morphology.load(config)
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    return morph, mjm, episode.make_episode(mjm, morph, cfg)
+
+
+def time_mjx(mjm, ep, pop, repeats: int) -> dict:
+    ev = rollout.make_evaluator(mjm, ep)
+    t0 = time.perf_counter()
+    compiled = ev.lower(pop).compile()
+    compile_s = time.perf_counter() - t0
+    times = []
+    for r in range(repeats):
+        g = jax.tree.map(lambda x: x, pop) if r == 0 else pop
+        t0 = time.perf_counter()
+        out = jax.block_until_ready(compiled(g))
+        times.append(time.perf_counter() - t0)
+    return {"compile_s": compile_s, "run_s": min(times), "runs_s": times, "valid": int(np.sum(out.valid)),
+            "fitness_median": float(np.median(out.fitness))}
+
+
+def time_cpu(mjm, ep, pop, nthread: int) -> dict:
+    ev = cpu_backend.CpuEvaluator(mjm, ep, nthread)
+    t0 = time.perf_counter()
+    ev.warmup(pop)  # jit of the CPG step at this batch shape
+    warm = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    out = ev.evaluate(pop)
+    run = time.perf_counter() - t0
+    ev.close()
+    return {"warmup_s": warm, "run_s": run, "nthread": nthread, "valid": int(np.sum(out.valid))}
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--configs", nargs="+", default=["four_legged"])
+    ap.add_argument("--pops", nargs="+", type=int, default=[150, 1500])
+    ap.add_argument("--cpu-pops", nargs="*", type=int, default=None, help="populations for the CPU backend (default: --pops)")
+    ap.add_argument("--seconds", type=float, default=1.5, help="episode length timed")
+    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--no-mjx", action="store_true")
+    ap.add_argument("--single-thread", action="store_true", help="also time the CPU backend on one thread")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    cfg = settings.override(settings.defaults(), [f"episode.seconds={args.seconds}", *args.set])
+    result = {"host": host_info(), "seconds_timed": args.seconds, "settings": args.set, "rows": []}
+
+    def save():
+        if args.out:
+            with open(args.out, "w") as f:
+                json.dump(result, f, indent=1)
+
+    for config in args.configs:
+        morph, mjm, ep = setup(config, cfg)
+        steps_per = ep.n_ctrl * ep.n_sub
+        for n in sorted(set(args.pops) | set(args.cpu_pops or [])):
+            pop = genome.population(jax.random.key(n), n, morph.num, cfg)
+            row = {"config": config, "modules": len(morph.modules), "population": n}
+            if not args.no_mjx and n in args.pops:
+                try:
+                    r = time_mjx(mjm, ep, pop, args.repeats)
+                except Exception as e:  # out of memory at large batches: report where it stops
+                    r = {"error": f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"}
+                if "run_s" in r:
+                    r["steps_per_s"] = n * steps_per / r["run_s"]
+                    r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
+                    r["peak_mib"] = peak_memory()
+                row["mjx"] = r
+            if n in (args.cpu_pops if args.cpu_pops is not None else args.pops):
+                r = time_cpu(mjm, ep, pop, os.cpu_count())
+                r["steps_per_s"] = n * steps_per / r["run_s"]
+                r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
+                row["cpu"] = r
+                if args.single_thread:
+                    r1 = time_cpu(mjm, ep, pop, 1)
+                    r1["steps_per_s"] = n * steps_per / r1["run_s"]
+                    row["cpu_1thread"] = r1
+            if "mjx" in row and "cpu" in row and "steps_per_s" in row["mjx"]:
+                row["mjx_over_cpu"] = row["mjx"]["steps_per_s"] / row["cpu"]["steps_per_s"]
+            result["rows"].append(row)
+            print(json.dumps(row), flush=True)
+            save()
+    return result
+
+
+if __name__ == "__main__":
+    main()

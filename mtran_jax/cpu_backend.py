@@ -1,0 +1,93 @@
+"""The CPU backend: MuJoCo C through ``mujoco.rollout`` with a persistent thread pool.
+
+One rollout call per 15 ms control step advances the whole population ``n_sub`` physics
+steps; between calls the CPG of the whole population is stepped by the same JAX code the
+MJX backend uses (``episode.control``), and the same metrics (``episode.finish``) are
+computed. Physics is float64 here, float32 in MJX.
+"""
+
+from __future__ import annotations
+
+import os
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from . import episode as E
+from .fitness import Metrics
+from .genome import Genome
+
+
+class CpuEvaluator:
+    """``evaluate(genomes) -> Metrics`` for any leading batch shape, on all CPU cores."""
+
+    def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, nthread: int | None = None):
+        self.mjm, self.ep = mjm, ep
+        self.nthread = nthread or os.cpu_count() or 1
+        self.datas = [mujoco.MjData(mjm) for _ in range(self.nthread)]
+        self.pool = rollout.Rollout(nthread=self.nthread)
+        d = mujoco.MjData(mjm)
+        mujoco.mj_resetDataKeyframe(mjm, d, mjm.key("init").id)
+        mujoco.mj_forward(mjm, d)
+        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        self.state0 = np.zeros(mujoco.mj_stateSize(mjm, spec))
+        mujoco.mj_getState(mjm, d, self.state0, spec)
+        self.com0 = d.sensordata[mjm.sensor("com").adr[0] : mjm.sensor("com").adr[0] + 3].copy()
+        t = mujoco.mj_stateSize(mjm, mujoco.mjtState.mjSTATE_TIME)
+        self.qpos_sl = slice(t, t + mjm.nq)
+        self.qvel_sl = slice(t + mjm.nq, t + mjm.nq + mjm.nv)
+        self.com_sl = slice(int(mjm.sensor("com").adr[0]), int(mjm.sensor("com").adr[0]) + 3)
+        cpu = jax.devices("cpu")[0]
+        self._start = jax.jit(jax.vmap(lambda g: E.start(ep, g)), device=cpu)
+        self._control = jax.jit(jax.vmap(lambda g, c, a, t: E.control(ep, g, c, a, t), in_axes=(0, 0, 0, None)), device=cpu)
+        self._bounds = jax.jit(jax.vmap(lambda q, v, c: E.within_bounds(ep, q, v, c)), device=cpu)
+        self._finish = jax.jit(jax.vmap(lambda p, c: E.finish(ep, p, c)), device=cpu)
+
+    def warmup(self, genomes: Genome) -> None:
+        """Compiles the CPG and metric steps for this batch shape (kept out of timings)."""
+        n = int(np.prod(genomes.weights.shape[:-2]))
+        g = jax.tree.map(lambda x: jnp.asarray(x).reshape((n,) + x.shape[-2:]), genomes)
+        c = self._start(g)
+        c, _ = self._control(g, c, jnp.zeros((n, self.ep.num), jnp.float32), 0)
+        self._bounds(jnp.zeros((n, self.mjm.nq)), jnp.zeros((n, self.mjm.nv)), jnp.zeros((n, 3)))
+        jax.block_until_ready(self._finish(jnp.zeros((n, self.ep.n_ctrl + 1, 2), jnp.float32), c))
+
+    def close(self):
+        self.pool.close()
+
+    def evaluate(self, genomes: Genome, trajectory: bool = False) -> Metrics:
+        ep, m = self.ep, self.mjm
+        lead = genomes.weights.shape[:-2]
+        g = jax.tree.map(lambda x: jnp.asarray(x).reshape((-1,) + x.shape[len(lead) :]), genomes)
+        g = jax.device_put(g, jax.devices("cpu")[0])
+        n = g.weights.shape[0]
+        state = np.tile(self.state0, (n, 1))
+        carry = self._start(g)
+        path = np.zeros((n, ep.n_ctrl + 1, 2))
+        path[:, 0] = self.com0[:2]
+        loss = np.zeros(n)
+        valid = np.ones(n, bool)
+        out_state = np.empty((n, ep.n_sub, state.shape[1]))
+        out_sens = np.empty((n, ep.n_sub, m.nsensordata))
+        qadr = self.qpos_sl.start + ep.qadr
+        dadr = self.qvel_sl.start + ep.dadr
+        for t in range(ep.n_ctrl):
+            carry, ctrl = self._control(g, carry, state[:, qadr].astype(np.float32), t)
+            ctrl = np.asarray(ctrl, np.float64)
+            control = np.repeat(ctrl[:, None, :], ep.n_sub, axis=1)
+            self.pool.rollout(m, self.datas, state, control, nstep=ep.n_sub, state=out_state, sensordata=out_sens)
+            omega = np.concatenate([state[:, None, dadr], out_state[:, :-1, dadr]], axis=1)
+            torque = np.asarray(E.motor_torque(ep, ctrl[:, None, :], omega))
+            loss += np.abs(torque * omega).sum(axis=(1, 2)) * ep.timestep
+            state = out_state[:, -1].copy()
+            com = out_sens[:, -1, self.com_sl]
+            ok = np.asarray(self._bounds(state[:, self.qpos_sl], state[:, self.qvel_sl], com))
+            valid &= ok
+            state[~valid] = self.state0  # a failed individual idles at the start state
+            path[:, t + 1] = np.where(valid[:, None], com[:, :2], path[:, t])
+        carry = carry._replace(loss=jnp.asarray(loss, jnp.float32), valid=jnp.asarray(valid))
+        metrics = self._finish(jnp.asarray(path, jnp.float32), carry)
+        return jax.tree.map(lambda x: np.asarray(x).reshape(lead + x.shape[1:]), metrics)

@@ -1,0 +1,60 @@
+"""The genome (§III-D-1): CPG connection weights in {-1, 0, 1} and initial CPG states."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+
+class Genome(NamedTuple):
+    weights: jax.Array  # int8 (..., num, num), zero diagonal
+    init: jax.Array  # float32 (..., num, 4): u1, v1, u2, v2 at t = 0
+
+
+def bounds(settings) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of (u1, v1, u2, v2): u in [-8, 8], v in [0, 3]."""
+    c = settings["cpg"]
+    lo = np.array([c["u_min"], c["v_min"], c["u_min"], c["v_min"]], np.float32)
+    hi = np.array([c["u_max"], c["v_max"], c["u_max"], c["v_max"]], np.float32)
+    return lo, hi
+
+
+def random(key: jax.Array, num: int, settings, mask: jax.Array | None = None) -> Genome:
+    """One random genome: weights uniform over {-1, 0, 1}, states uniform in range."""
+    k_w, k_i = jax.random.split(key)
+    lo, hi = bounds(settings)
+    weights = jax.random.randint(k_w, (num, num), -1, 2).astype(jnp.int8)
+    weights = weights * (allowed(num) if mask is None else mask)
+    init = jax.random.uniform(k_i, (num, 4), jnp.float32, lo, hi)
+    return Genome(weights, init)
+
+
+def allowed(num: int) -> jax.Array:
+    """Which weights evolve: every pair but the diagonal (no self-connection)."""
+    return jnp.asarray(1 - np.eye(num, dtype=np.int8))
+
+
+def population(key: jax.Array, size: int, num: int, settings, mask=None) -> Genome:
+    return jax.vmap(lambda k: random(k, num, settings, mask))(jax.random.split(key, size))
+
+
+def to_json(g: Genome) -> dict:
+    return {"weights": np.asarray(g.weights).astype(int).tolist(), "init": np.asarray(g.init).astype(float).tolist()}
+
+
+def from_json(d: dict, num: int) -> Genome:
+    from .errors import MtranError
+
+    try:
+        w = np.asarray(d["weights"], np.int8)
+        i = np.asarray(d["init"], np.float32)
+    except (KeyError, TypeError, ValueError) as e:
+        raise MtranError(f"genome: expected 'weights' and 'init' arrays ({e})") from None
+    if w.shape != (num, num) or i.shape != (num, 4):
+        raise MtranError(f"genome: shapes {w.shape} and {i.shape} do not fit {num} CPGs (need ({num}, {num}) and ({num}, 4))")
+    if not np.isin(w, (-1, 0, 1)).all():
+        raise MtranError("genome: weights must be -1, 0 or 1")
+    return Genome(jnp.asarray(w), jnp.asarray(i))
