@@ -2,7 +2,7 @@
 
 - XLA's CPU fusion emitters make MJX about 100x slower on the CPU; we turn them off
   when the user has not set XLA_FLAGS (the flag only affects the CPU backend).
-- Headless rendering through EGL unless MUJOCO_GL is set.
+- Headless rendering through EGL where libEGL exists, unless MUJOCO_GL is set.
 """
 
 import os
@@ -11,4 +11,8 @@ CPU_XLA_FLAGS = "--xla_cpu_use_fusion_emitters=false"
 
 if "XLA_FLAGS" not in os.environ:
     os.environ["XLA_FLAGS"] = CPU_XLA_FLAGS
-os.environ.setdefault("MUJOCO_GL", "egl")
+if "MUJOCO_GL" not in os.environ:
+    import ctypes.util
+
+    if ctypes.util.find_library("EGL"):  # mujoco fails to import with MUJOCO_GL=egl and no libEGL
+        os.environ["MUJOCO_GL"] = "egl"
