@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # One device call: throughput sweep of MJX on the GPU against the CPU backend on the same host.
 set -u
-export XLA_FLAGS="--xla_cpu_use_fusion_emitters=false --xla_gpu_triton_gemm_any=true"
+export XLA_FLAGS="--xla_gpu_triton_gemm_any=true"
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.9 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt
 B="python3 benchmarks/throughput.py --seconds 1.5 --repeats 2"
