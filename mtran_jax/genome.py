@@ -22,23 +22,26 @@ def bounds(settings) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def random(key: jax.Array, num: int, settings, mask: jax.Array | None = None) -> Genome:
-    """One random genome: weights uniform over {-1, 0, 1}, states uniform in range."""
+def random(key: jax.Array, lo, hi, mask) -> Genome:
+    """One random genome: weights uniform over {-1, 0, 1} where ``mask`` allows, states
+    uniform in [lo, hi] (§III-D-2)."""
     k_w, k_i = jax.random.split(key)
-    lo, hi = bounds(settings)
-    weights = jax.random.randint(k_w, (num, num), -1, 2).astype(jnp.int8)
-    weights = weights * (allowed(num) if mask is None else mask)
-    init = jax.random.uniform(k_i, (num, 4), jnp.float32, lo, hi)
-    return Genome(weights, init)
+    num = mask.shape[0]
+    weights = jax.random.randint(k_w, (num, num), -1, 2).astype(jnp.int8) * jnp.asarray(mask, jnp.int8)
+    init = jax.random.uniform(k_i, (num, 4), jnp.float32, jnp.asarray(lo), jnp.asarray(hi))
+    return Genome(weights.astype(jnp.int8), init)
 
 
-def allowed(num: int) -> jax.Array:
+def allowed(num: int) -> np.ndarray:
     """Which weights evolve: every pair but the diagonal (no self-connection)."""
-    return jnp.asarray(1 - np.eye(num, dtype=np.int8))
+    return 1 - np.eye(num, dtype=np.int8)
 
 
 def population(key: jax.Array, size: int, num: int, settings, mask=None) -> Genome:
-    return jax.vmap(lambda k: random(k, num, settings, mask))(jax.random.split(key, size))
+    """``size`` random genomes of ``num`` CPGs."""
+    lo, hi = bounds(settings)
+    mask = allowed(num) if mask is None else mask
+    return jax.vmap(lambda k: random(k, lo, hi, mask))(jax.random.split(key, size))
 
 
 def to_json(g: Genome) -> dict:

@@ -309,6 +309,11 @@ def preset_names() -> list[str]:
 
 def load(config: str | Path) -> Morphology:
     """Loads a preset by name or a configuration file by path."""
+    return parse(read(config), str(config))
+
+
+def read(config: str | Path) -> dict:
+    """The decoded JSON of a preset (by name) or a configuration file (by path)."""
     text, source = None, str(config)
     if isinstance(config, str) and config in preset_names():
         text = resources.files("mtran_jax").joinpath("presets", f"{config}.json").read_text()
@@ -323,7 +328,6 @@ def load(config: str | Path) -> Morphology:
         except OSError as e:
             raise ConfigurationError(f"{config}: cannot read ({e.strerror})") from None
     try:
-        data = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as e:
         raise ConfigurationError(f"{source}: malformed JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
-    return parse(data, source)

@@ -7,28 +7,19 @@ shape never recompile).
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import contextlib
+import io
 
 import jax
 import jax.numpy as jnp
 import mujoco
-import numpy as np
-from mujoco import mjx
 
 from . import episode as E
+
+with contextlib.redirect_stdout(io.StringIO()):  # mjx prints when optional warp is absent
+    from mujoco import mjx
 from .fitness import Metrics
 from .genome import Genome
-
-
-class Trajectory(NamedTuple):
-    """One individual sampled every control step (15 ms)."""
-
-    qpos: jax.Array  # (T, nq) full model state, for video and playback
-    angles: jax.Array  # (T, num) joint angles, rad
-    output: jax.Array  # (T, num) CPG outputs (motor voltage)
-    feedback: jax.Array  # (T, num) coupling s1 of each CPG (eq. 3)
-    com: jax.Array  # (T, 3) centre of mass
-    torque: jax.Array  # (T, num) motor torque at the last substep, N m
 
 
 def initial_data(mjm: mujoco.MjModel, mx: mjx.Model) -> mjx.Data:
@@ -37,8 +28,8 @@ def initial_data(mjm: mujoco.MjModel, mx: mjx.Model) -> mjx.Data:
     return mjx.forward(mx, d)
 
 
-def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, record: bool = False):
-    """episode(genome) -> Metrics (or (Metrics, Trajectory) when ``record``)."""
+def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode):
+    """episode(genome) -> Metrics of one individual."""
     mx = mjx.put_model(mjm)
     d0 = initial_data(mjm, mx)
     qadr, dadr = jnp.asarray(ep.qadr), jnp.asarray(ep.dadr)
@@ -59,18 +50,12 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, record: bool = False):
             valid = carry.valid & E.within_bounds(ep, d.qpos, d.qvel, com)
             d = jax.tree.map(lambda x, x0: jnp.where(valid, x, x0), d, d0)  # a failed one idles
             carry = carry._replace(loss=loss, valid=valid)
-            ys = com[:2]
-            if record:
-                s1 = jnp.zeros(ep.num)  # filled below from the CPG state
-                ys = (com, Trajectory(d.qpos, d.qpos[qadr], carry.prev_out, s1, com, d.actuator_force))
-            return (d, carry), ys
+            return (d, carry), com[:2]
 
         carry0 = E.start(ep, genome)
-        (_, carry), ys = jax.lax.scan(control_step, (d0, carry0), jnp.arange(ep.n_ctrl))
-        com0 = d0.sensordata[com_adr : com_adr + 2]
-        path = jnp.concatenate([com0[None], (ys[0][:, :2] if record else ys)])
-        metrics = E.finish(ep, path, carry)
-        return (metrics, ys[1]) if record else metrics
+        (_, carry), path = jax.lax.scan(control_step, (d0, carry0), jnp.arange(ep.n_ctrl))
+        path = jnp.concatenate([d0.sensordata[com_adr : com_adr + 2][None], path])
+        return E.finish(ep, path, carry)
 
     return episode
 
@@ -88,10 +73,3 @@ def make_evaluator(mjm: mujoco.MjModel, ep: E.Episode):
         return jax.tree.map(lambda x: x.reshape(lead + x.shape[1:]), out)
 
     return evaluate
-
-
-def trajectory(mjm: mujoco.MjModel, ep: E.Episode, genome: Genome) -> tuple[Metrics, Trajectory]:
-    """Metrics and the 15 ms trajectory of one individual (analysis, playback, video)."""
-    fn = jax.jit(make_episode_fn(mjm, ep, record=True))
-    metrics, traj = fn(genome)
-    return jax.tree.map(np.asarray, metrics), jax.tree.map(np.asarray, traj)

@@ -1,0 +1,62 @@
+"""Orbax checkpoints of a run: the state pytree and a JSON item (history, generation) at
+every generation, asynchronous; restore falls back past a damaged latest checkpoint."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+import orbax.checkpoint as ocp
+
+from .errors import MtranError
+
+logging.getLogger("absl").setLevel(logging.ERROR)
+
+
+class Checkpoints:
+    def __init__(self, directory: str | Path, every: int = 1, keep: int = 3):
+        self.dir = Path(directory).absolute()
+        opts = ocp.CheckpointManagerOptions(
+            max_to_keep=keep, save_interval_steps=every, enable_async_checkpointing=True, create=True
+        )
+        with contextlib.redirect_stderr(io.StringIO()):
+            self.mngr = ocp.CheckpointManager(self.dir, options=opts, item_names=("state", "meta"))
+
+    def save(self, step: int, state: Any, meta: dict, force: bool = False) -> None:
+        state = jax.tree.map(np.asarray, state)
+        self.mngr.save(
+            step,
+            args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)),
+            force=force,
+        )
+
+    def steps(self) -> list[int]:
+        return sorted(self.mngr.all_steps())
+
+    def restore(self, like: Any) -> tuple[int, Any, dict, list[str]]:
+        """(step, state, meta, warnings) of the newest checkpoint that reads back whole."""
+        abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, jax.tree.map(np.asarray, like))
+        warnings = []
+        for step in reversed(self.steps()):
+            try:
+                r = self.mngr.restore(
+                    step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore())
+                )
+                if r.meta is None or "history" not in r.meta:
+                    raise ValueError("no run metadata")
+                return step, jax.tree.map(np.asarray, r.state), r.meta, warnings
+            except Exception as e:  # a damaged checkpoint: report it and use the one before
+                warnings.append(f"checkpoint {step} in {self.dir} is damaged ({type(e).__name__}); using an earlier one")
+        raise MtranError(f"{self.dir}: no readable checkpoint" + (f" ({warnings[-1]})" if warnings else ""))
+
+    def wait(self) -> None:
+        self.mngr.wait_until_finished()
+
+    def close(self) -> None:
+        self.mngr.wait_until_finished()
+        self.mngr.close()

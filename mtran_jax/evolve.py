@@ -1,0 +1,317 @@
+"""The run loop: automatic locomotion design for one configuration, as the paper's ALPG.
+
+``generation_step(state) -> (state, metrics)`` is one jitted program on the ``mjx``
+backend (evaluation and reproduction); on the ``cpu`` backend evaluation runs on MuJoCo C
+between two jitted halves. The Python loop around it only does I/O: an orbax checkpoint
+every generation, ``metrics.jsonl``, the progress line. Several runs (seeds) share one
+batch along a leading axis; each draws the random stream it would draw alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+
+from . import checkpoint, episode, fitness, mjcf, morphology, optimizers
+from . import settings as S
+from .errors import MtranError
+from .genome import Genome
+
+RESUMABLE = {"ga.generations"}  # settings a resumed run may change
+
+
+class RunState(NamedTuple):
+    opt: Any  # optimizer state, leading axis = runs
+    generation: jax.Array  # int32, generations done
+    best: Genome  # best genome so far, per run
+    best_fitness: jax.Array  # (runs,)
+    active: jax.Array  # (runs,) bool: False once a run met its stop criterion
+
+
+@dataclasses.dataclass
+class Result:
+    out: Path | None
+    history: list[list[dict]]  # per run, per generation
+    best: list[dict]  # per run: genome and metrics
+    stopped: list[str]
+
+
+def versions() -> dict:
+    import optax
+    import orbax.checkpoint as ocp
+
+    from . import __version__
+
+    return {"mtran_jax": __version__, "jax": jax.__version__, "mujoco": mujoco.__version__,
+            "optax": optax.__version__, "orbax": getattr(ocp, "__version__", "?")}
+
+
+def pick_backend(name: str) -> str:
+    if name == "auto":
+        return "mjx" if jax.default_backend() == "gpu" else "cpu"
+    return name
+
+
+def make_evaluator(backend: str, mjm, ep):
+    if backend == "mjx":
+        from . import rollout
+
+        return rollout.make_evaluator(mjm, ep), None
+    from . import cpu_backend
+
+    ev = cpu_backend.CpuEvaluator(mjm, ep)
+    return ev.evaluate, ev
+
+
+def _generation_metrics(m: fitness.Metrics) -> dict:
+    """Per-run summary of one generation (arrays of shape (runs,))."""
+    f = m.fitness
+    valid = m.valid
+    nvalid = jnp.sum(valid, axis=1)
+    fv = jnp.where(valid, f, 0.0)
+    mean = jnp.sum(fv, axis=1) / jnp.maximum(nvalid, 1)
+    std = jnp.sqrt(jnp.sum(jnp.where(valid, (f - mean[:, None]) ** 2, 0.0), axis=1) / jnp.maximum(nvalid, 1))
+    i = jnp.argmax(f, axis=1)
+    pick = lambda x: jnp.take_along_axis(x, i[:, None], axis=1)[:, 0]  # noqa: E731
+    return {"best": pick(f), "mean": mean, "std": std, "length": pick(m.length), "width": pick(m.width),
+            "loss": pick(m.loss), "frequency": pick(m.frequency), "speed": pick(m.speed), "valid": nvalid,
+            "index": i}
+
+
+def make_step(opt: optimizers.Optimizer, evaluate, backend: str):
+    """generation_step(state) -> (state, metrics): evaluate, reproduce, keep the best."""
+    ask = jax.vmap(opt.ask)
+    tell = jax.vmap(opt.tell)
+
+    def after(state: RunState, pop: Genome, m: fitness.Metrics):
+        new_opt = tell(state.opt, pop, m.fitness)
+        gm = _generation_metrics(m)
+        champ = jax.tree.map(lambda x: jnp.take_along_axis(x, gm["index"].reshape((-1, 1) + (1,) * (x.ndim - 2)), 1)[:, 0], pop)
+        better = gm["best"] > state.best_fitness
+        keep = lambda new, old, c: jnp.where(c.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)  # noqa: E731
+        best = jax.tree.map(lambda n, o: keep(n, o, better & state.active), champ, state.best)
+        best_f = jnp.where(better & state.active, gm["best"], state.best_fitness)
+        new_opt = jax.tree.map(lambda n, o: keep(n, o, state.active), new_opt, state.opt)
+        gen = state.generation + 1
+        return RunState(new_opt, gen, best, best_f, state.active), gm
+
+    if backend == "mjx":
+
+        @jax.jit
+        def step(state):
+            pop = ask(state.opt)
+            return after(state, pop, evaluate(pop))
+
+        return step
+    ask_j, after_j = jax.jit(ask), jax.jit(after)
+
+    def step(state):
+        pop = ask_j(state.opt)
+        m = jax.tree.map(jnp.asarray, evaluate(pop))
+        return after_j(state, pop, m)
+
+    return step
+
+
+def init_state(opt: optimizers.Optimizer, seeds: list[int], num: int) -> RunState:
+    keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
+    ostate = jax.vmap(opt.init)(keys)
+    r = len(seeds)
+    best = Genome(jnp.zeros((r, num, num), jnp.int8), jnp.zeros((r, num, 4), jnp.float32))
+    return RunState(ostate, jnp.int32(0), best, jnp.full((r,), fitness.WORST - 1.0, jnp.float32), jnp.ones((r,), bool))
+
+
+def _stopped(history: list[dict], cfg) -> bool:
+    """The mean fitness has been constant: relative spread over the window under tolerance."""
+    tol, w = cfg["ga"]["stop_tolerance"], cfg["ga"]["stop_window"]
+    if tol <= 0 or len(history) < w:
+        return False
+    means = np.array([h["mean"] for h in history[-w:]])
+    return float(np.ptp(means)) <= tol * max(abs(float(means.mean())), 1e-9)
+
+
+def _frozen(config_data: dict, cfg, seeds, backend, optimizer) -> dict:
+    return {"configuration": config_data, "settings": cfg, "seeds": list(seeds), "backend": backend,
+            "optimizer": optimizer, "versions": versions()}
+
+
+def _differences(old: dict, new: dict) -> list[str]:
+    diffs = []
+    for ns in new["settings"]:
+        for k, v in new["settings"][ns].items():
+            key = f"{ns}.{k}"
+            if key not in RESUMABLE and old["settings"].get(ns, {}).get(k) != v:
+                diffs.append(key)
+    for key in ("configuration", "seeds", "backend", "optimizer"):
+        if old.get(key) != new.get(key):
+            diffs.append(key)
+    return diffs
+
+
+class _Progress:
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled, self.t0, self.done0 = total, enabled, time.time(), None
+
+    def update(self, gen: int, best: float, mean: float):
+        if not self.enabled:
+            return
+        if self.done0 is None:
+            self.done0, self.t0 = gen - 1, time.time()
+        rate = (time.time() - self.t0) / max(gen - self.done0, 1)
+        eta = rate * (self.total - gen)
+        bar = "#" * int(20 * gen / self.total)
+        sys.stderr.write(f"\r[{bar:<20}] gen {gen}/{self.total}  best {best:9.2f}  mean {mean:9.2f}  ETA {eta:5.0f}s ")
+        sys.stderr.flush()
+
+    def close(self):
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def _prepare_out(out: Path, force: bool) -> None:
+    if out.exists() and (out / "config.json").exists():
+        if not force:
+            raise MtranError(f"{out} already holds a run: use --resume {out} to continue it, or --force to replace it")
+        shutil.rmtree(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise MtranError(f"output folder {out}: not writable ({e.strerror})") from None
+
+
+def evolve(
+    config: str | Path | None = None,
+    out: str | Path | None = None,
+    cfg: S.Settings | None = None,
+    seeds: list[int] | None = None,
+    backend: str | None = None,
+    optimizer: str | None = None,
+    resume: str | Path | None = None,
+    generations: int | None = None,
+    force: bool = False,
+    progress: bool = False,
+    outputs: bool = True,
+    log=None,
+) -> Result:
+    """Evolves CPG networks for a configuration; returns the histories and best genomes.
+
+    With ``resume`` the run in that folder continues from its last complete checkpoint
+    (``generations`` may extend it); anything else that differs is refused.
+    """
+    log = log or (lambda s: None)
+    if resume is not None:
+        out = Path(resume)
+        try:
+            frozen = json.loads((out / "config.json").read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise MtranError(f"--resume {out}: not a run folder ({type(e).__name__})") from None
+        base = frozen["settings"]
+        cfg_new = S.override(base, {}) if cfg is None else cfg
+        if generations is not None:
+            cfg_new = S.override(cfg_new, {"ga.generations": generations})
+        new = _frozen(frozen["configuration"], cfg_new, seeds or frozen["seeds"], backend or frozen["backend"],
+                      optimizer or frozen["optimizer"])
+        diffs = _differences(frozen, new)
+        if diffs:
+            raise MtranError(f"--resume {out}: the run was made with other values of {', '.join(diffs)}")
+        cfg, seeds, backend, optimizer = cfg_new, frozen["seeds"], frozen["backend"], frozen["optimizer"]
+        config_data = frozen["configuration"]
+    else:
+        cfg = cfg or S.defaults()
+        if generations is not None:
+            cfg = S.override(cfg, {"ga.generations": generations})
+        config_data = morphology.read(config if config is not None else "four_legged")
+        seeds = list(seeds if seeds is not None else [cfg["run"]["seed"]])
+        backend = pick_backend(backend or cfg["run"]["backend"])
+        optimizer = optimizer or cfg["run"]["optimizer"]
+        if out is not None:
+            out = Path(out)
+            _prepare_out(out, force)
+    morph = morphology.parse(config_data, str(config_data.get("name", config)))
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    ep = episode.make_episode(mjm, morph, cfg)
+    opt = optimizers.make(optimizer, cfg, morph)
+    evaluate, closer = make_evaluator(backend, mjm, ep)
+    step = make_step(opt, evaluate, backend)
+    state = init_state(opt, seeds, morph.num)
+    history: list[list[dict]] = [[] for _ in seeds]
+    ckpt = None
+    if out is not None:
+        frozen = _frozen(config_data, cfg, seeds, backend, optimizer)
+        (out / "config.json").write_text(json.dumps(frozen, indent=1))
+        ckpt = checkpoint.Checkpoints(out / "checkpoints", cfg["run"]["checkpoint_every"], cfg["run"]["keep_checkpoints"])
+        if resume is not None and ckpt.steps():
+            gen, restored, meta, warnings = ckpt.restore(state)
+            for w in warnings:
+                log(f"warning: {w}")
+            state = jax.tree.map(jnp.asarray, restored)
+            state = state._replace(active=jnp.asarray(meta["active"], bool))
+            history = meta["history"]
+            log(f"resumed {out} at generation {gen}")
+    total = cfg["ga"]["generations"]
+    if resume is not None and not bool(np.any(np.asarray(state.active))) and int(state.generation) < total:
+        state = state._replace(active=jnp.ones_like(state.active))  # extending a stopped run
+    bar = _Progress(total, progress)
+    stopped = ["generations" for _ in seeds]
+    try:
+        while int(state.generation) < total and bool(np.any(np.asarray(state.active))):
+            t0 = time.time()
+            state, gm = step(state)
+            gm = jax.tree.map(np.asarray, gm)
+            secs = time.time() - t0
+            active = np.asarray(state.active).copy()
+            gen = int(state.generation)
+            for r in range(len(seeds)):
+                if not active[r]:
+                    continue
+                row = {"generation": gen} | {k: float(gm[k][r]) for k in gm if k not in ("index", "valid")}
+                row["valid"] = int(gm["valid"][r])
+                row["seconds"] = secs
+                history[r].append(row)
+                if _stopped(history[r], cfg):
+                    active[r] = False
+                    stopped[r] = f"mean fitness constant at generation {gen}"
+            state = state._replace(active=jnp.asarray(active))
+            if out is not None:
+                _write_metrics(out, seeds, history)
+                ckpt.save(gen, state, {"generation": gen, "history": history, "active": active.tolist()})
+            bar.update(gen, max(h[-1]["best"] for h in history if h), float(np.mean([h[-1]["mean"] for h in history if h])))
+    finally:
+        bar.close()
+        if ckpt is not None:
+            ckpt.close()
+        if closer is not None:
+            closer.close()
+    best = []
+    for r in range(len(seeds)):
+        g = jax.tree.map(lambda x, r=r: np.asarray(x[r]), state.best)
+        h = history[r][-1] if history[r] else {}
+        best.append({"seed": seeds[r], "fitness": float(state.best_fitness[r]), "genome": g, "last": h})
+    result = Result(out, history, best, stopped)
+    if out is not None and outputs:
+        from . import report
+
+        report.write_run(out, morph, mjm, cfg, result, log)
+    return result
+
+
+def _write_metrics(out: Path, seeds, history) -> None:
+    for r, s in enumerate(seeds):
+        folder = out if len(seeds) == 1 else out / f"seed_{s}"
+        folder.mkdir(exist_ok=True)
+        text = "".join(json.dumps(h) + "\n" for h in history[r])
+        (folder / "metrics.jsonl").write_text(text)
+

@@ -1,0 +1,48 @@
+"""The optimizers behind one interface: ``init(key)``, ``ask(state)``, ``tell(state, pop, fitness)``.
+
+``ga`` is the paper's GA (§III-D); ``es`` an OpenAI-ES with optax, for comparison.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+
+from . import es, ga
+from .genome import allowed
+from .morphology import Morphology
+
+
+class Optimizer(NamedTuple):
+    name: str
+    population: int
+    init: Callable[[Any], Any]
+    ask: Callable[[Any], Any]
+    tell: Callable[[Any, Any, Any], Any]
+
+
+def network_mask(morph: Morphology, network: str) -> np.ndarray:
+    """Which weights may be non-zero: 'global' every pair (§III), 'local' only CPGs of the
+    same or of directly connected modules (§V-B). The diagonal is always 0."""
+    mask = allowed(morph.num)
+    if network == "local":
+        near = np.eye(len(morph.modules), dtype=bool)
+        for c in morph.connections:
+            near[c.active, c.passive] = near[c.passive, c.active] = True
+        mask = mask * np.kron(near, np.ones((2, 2), bool)).astype(np.int8)
+    return mask
+
+
+def make(name: str, cfg, morph: Morphology) -> Optimizer:
+    mask = network_mask(morph, cfg["ga"]["network"])
+    mod = {"ga": ga, "es": es}[name]
+    c = mod.make_config(cfg, mask)
+    return Optimizer(
+        name,
+        c.population,
+        functools.partial(mod.init, cfg=c),
+        functools.partial(mod.ask, cfg=c),
+        functools.partial(mod.tell, cfg=c),
+    )

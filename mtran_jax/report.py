@@ -1,0 +1,50 @@
+"""What a finished run leaves in its folder: best.json, fitness.png, the best gait's
+video and its playback sequence (CSV), replayed on MuJoCo C."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from . import analysis, episode, genome, mjcf, simulate
+
+
+def write_run(out: Path, morph, mjm_eval, cfg, result, log, video: bool = True) -> None:
+    mjm = mjcf.build_model(morph, cfg)  # with connection sensors
+    ep = episode.make_episode(mjm, morph, cfg)
+    multi = len(result.best) > 1
+    analysis.plot_fitness(out / "fitness.png", result.history, [f"seed {b['seed']}" for b in result.best], morph.name)
+    for r, b in enumerate(result.best):
+        folder = out / f"seed_{b['seed']}" if multi else out
+        folder.mkdir(exist_ok=True)
+        h = result.history[r]
+        found = max(h, key=lambda x: x["best"]) if h else {}
+        g = genome.Genome(*(np.asarray(x) for x in b["genome"]))
+        replay, traj = simulate.run(mjm, ep, g)
+        doc = {
+            "configuration": morph.name,
+            "seed": b["seed"],
+            "fitness": b["fitness"],
+            "found_at_generation": found.get("generation"),
+            "metrics": {k: found.get(k) for k in ("length", "width", "loss", "frequency", "speed")},
+            "speed_cm_s": None if found.get("speed") is None else 100 * found["speed"],
+            "replay_cpu": {k: float(np.asarray(getattr(replay, k))) for k in replay._fields},
+            "stopped": result.stopped[r],
+            "genome": genome.to_json(g),
+            "settings": cfg,
+        }
+        (folder / "best.json").write_text(json.dumps(doc, indent=1))
+        analysis.write_playback(folder / "playback.csv", traj.time, traj.angles, morph.joint_names())
+        analysis.plot_trajectory(folder / "gait.png", traj, morph.joint_names(), f"{morph.name}: best gait")
+        if multi:
+            analysis.plot_fitness(folder / "fitness.png", [h], [f"seed {b['seed']}"], morph.name)
+        if video and cfg["episode"]["seconds"] > 0:
+            try:
+                from . import render
+
+                path = render.video(mjm, traj.qpos[::2], folder / "best_gait.mp4", fps=33)
+                log(f"video: {path}")
+            except Exception as e:  # rendering is optional: say why it was skipped
+                log(f"video skipped: {e}")
