@@ -1,0 +1,287 @@
+"""The ``mtran`` command: validate, show, export-mjcf, simulate, evolve, bench.
+
+Bad input ends with one line on stderr naming what is wrong and a non-zero exit.
+"""
+
+from __future__ import annotations
+
+import argparse
+import difflib
+import json
+import sys
+from pathlib import Path
+
+from . import _env  # noqa: F401
+from .errors import MtranError
+
+DEFAULT_JOB = {"config": "four_legged", "ga.population": 40, "ga.generations": 50}
+PAPER = {"ga.population": 150, "ga.generations": 150, "episode.seconds": 15.0}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse whose errors are one line, with a suggestion for a misspelt option."""
+
+    def error(self, message: str):
+        hint = ""
+        if "unrecognized arguments:" in message:
+            bad = message.split(":", 1)[1].split()[0]
+            opts = [o for a in self._actions for o in a.option_strings]
+            for a in self._actions:  # and the options of every subcommand
+                for sp in getattr(a, "choices", None) or {}:
+                    if isinstance(a.choices[sp], argparse.ArgumentParser):
+                        opts += [o for b in a.choices[sp]._actions for o in b.option_strings]
+            close = difflib.get_close_matches(bad.split("=")[0], opts, 1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+        self.exit(2, f"{self.prog}: error: {message}{hint}\n")
+
+
+def _settings(args):
+    from . import settings as S
+
+    cfg = S.from_file(args.settings) if getattr(args, "settings", None) else S.defaults()
+    pairs = {}
+    if getattr(args, "paper", False):
+        pairs.update(PAPER)
+    for key, opt in (("ga.population", "population"), ("ga.generations", "generations"),
+                     ("run.seed", "seed"), ("episode.seconds", "seconds"), ("physics.terrain", "terrain")):
+        v = getattr(args, opt, None)
+        if v is not None:
+            pairs[key] = v
+    cfg = S.override(cfg, pairs)
+    return S.override(cfg, args.set or [])
+
+
+def _seeds(text: str) -> list[int]:
+    out = []
+    try:
+        for part in text.split(","):
+            if "-" in part.strip()[1:]:
+                a, b = part.split("-", 1)
+                out += list(range(int(a), int(b) + 1))
+            else:
+                out.append(int(part))
+    except ValueError:
+        raise MtranError(f"--seeds {text!r}: expected a list like 0-9 or 1,3,5") from None
+    if not out or len(set(out)) != len(out):
+        raise MtranError(f"--seeds {text!r}: seeds must be distinct and at least one")
+    return out
+
+
+def cmd_validate(args) -> int:
+    from . import mjcf, morphology
+
+    morph = morphology.load(args.config)
+    mjcf.build_model(morph)
+    print(f"{morph.name}: valid ({len(morph.modules)} modules, {morph.num} CPGs, {len(morph.connections)} connections)")
+    return 0
+
+
+def _summary(morph, m) -> str:
+    from . import mjcf
+
+    loops = sum(1 for e in range(m.neq))
+    conns = ", ".join(f"{morph.modules[c.active].name}.A-{morph.modules[c.passive].name}.P" for c in morph.connections)
+    lines = [
+        f"{morph.name}: {morph.description}",
+        f"  modules {len(morph.modules)}, CPGs {morph.num}, mass {sum(m.body_mass):.2f} kg, "
+        f"connections {len(morph.connections)}, closed loops {loops}",
+        f"  connections: {conns or 'none'}",
+        f"  posture (deg): " + ", ".join(f"{mm.name} {mm.posture[0]:g}/{mm.posture[1]:g}" for mm in morph.modules),
+    ]
+    d = mjcf.init_data(m)
+    lines.append(f"  centre of mass at rest: {d.subtree_com[1].round(3).tolist()} m")
+    return "\n".join(lines)
+
+
+def cmd_show(args) -> int:
+    from . import mjcf, morphology
+
+    morph = morphology.load(args.config)
+    m = mjcf.build_model(morph, _settings(args))
+    print(_summary(morph, m))
+    if args.out:
+        from . import render
+
+        render.picture(m, mjcf.init_data(m).qpos, args.out, args.width, args.height)
+        print(f"picture: {args.out}")
+    return 0
+
+
+def cmd_export(args) -> int:
+    from . import mjcf, morphology
+
+    morph = morphology.load(args.config)
+    xml = mjcf.build_xml(morph, _settings(args))
+    mjcf.check_loops(__import__("mujoco").MjModel.from_xml_string(xml), morph)
+    try:
+        Path(args.out).write_text(xml)
+    except OSError as e:
+        raise MtranError(f"--out {args.out}: cannot write ({e.strerror})") from None
+    print(f"MJCF: {args.out}")
+    return 0
+
+
+def _load_genome(path: str, num: int):
+    from . import genome
+
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise MtranError(f"--genome {path}: cannot read a genome ({type(e).__name__})") from None
+    return genome.from_json(data.get("genome", data), num)
+
+
+def cmd_simulate(args) -> int:
+    import jax
+    import numpy as np
+
+    from . import analysis, episode, genome, mjcf, morphology, simulate
+
+    cfg = _settings(args)
+    morph = morphology.load(args.config)
+    mjm = mjcf.build_model(morph, cfg)
+    ep = episode.make_episode(mjm, morph, cfg)
+    if args.genome:
+        g = _load_genome(args.genome, morph.num)
+    else:
+        g = jax.tree.map(lambda x: x[0], genome.population(jax.random.PRNGKey(args.seed or 0), 1, morph.num, cfg))
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise MtranError(f"--out {out}: cannot create ({e.strerror})") from None
+    metrics, traj = simulate.run(mjm, ep, g)
+    doc = {k: float(np.asarray(getattr(metrics, k))) for k in metrics._fields}
+    doc["speed_cm_s"] = analysis.speed_cm_s(traj.com, ep.seconds)
+    (out / "metrics.json").write_text(json.dumps(doc, indent=1))
+    names = morph.joint_names()
+    header = ["time_s", *[f"{n}_angle" for n in names], *[f"{n}_output" for n in names],
+              *[f"{n}_torque" for n in names], "com_x", "com_y", "com_z"]
+    rows = np.column_stack([traj.time, traj.angles, traj.output, traj.torque, traj.com[1:]])
+    np.savetxt(out / "trajectory.csv", rows, delimiter=",", header=",".join(header), comments="", fmt="%.6g")
+    analysis.plot_trajectory(out / "trajectory.png", traj, names, f"{morph.name}")
+    if not args.no_video:
+        from . import render
+
+        render.video(mjm, traj.qpos[::2], out / "video.mp4", fps=33)
+    print(json.dumps(doc))
+    return 0
+
+
+def cmd_evolve(args) -> int:
+    from . import runner as evolve
+
+    if args.resume:
+        cfg = None
+        if args.set or args.settings or args.population or args.seed is not None or args.paper:
+            cfg = _settings(args)
+        res = evolve.evolve(resume=args.resume, cfg=cfg, generations=args.generations, progress=not args.quiet,
+                            backend=args.backend, optimizer=args.optimizer, log=lambda s: print(s, file=sys.stderr))
+    else:
+        default = args.config is None
+        config = DEFAULT_JOB["config"] if default else args.config
+        if default:
+            if args.population is None and not args.paper:
+                args.population = DEFAULT_JOB["ga.population"]
+            if args.generations is None and not args.paper:
+                args.generations = DEFAULT_JOB["ga.generations"]
+            print(f"mtran evolve: the embedded default: {config}, population {args.population or 150}, "
+                  f"{args.generations or 150} generations of 15 s episodes (about 5 minutes on a 2-core CPU); "
+                  "--paper for Table I in full", file=sys.stderr)
+        cfg = _settings(args)
+        from .morphology import load
+
+        load(config)  # a bad configuration fails before anything is written
+        out = args.out or f"runs/{Path(str(config)).stem}"
+        seeds = _seeds(args.seeds) if args.seeds else None
+        backend = evolve.pick_backend(args.backend or cfg["run"]["backend"])
+        print(f"mtran evolve: backend {backend} ({'GPU' if backend == 'mjx' else 'MuJoCo C on all cores'}), "
+              f"output {out}", file=sys.stderr)
+        res = evolve.evolve(config, out, cfg, seeds=seeds, backend=backend, optimizer=args.optimizer, force=args.force,
+                            progress=not args.quiet, log=lambda s: print(s, file=sys.stderr))
+    for b in res.best:
+        print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    import runpy
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "throughput.py"
+    if not script.exists():
+        raise MtranError("mtran bench needs the source checkout (benchmarks/throughput.py)")
+    sys.argv = [str(script), *args.rest]
+    runpy.run_path(str(script), run_name="__main__")
+    return 0
+
+
+def _common(p, settings=True):
+    if settings:
+        p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a setting, e.g. cpg.k=8")
+        p.add_argument("--settings", metavar="FILE", help="a JSON settings file (namespaced keys)")
+        p.add_argument("--terrain", choices=["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"])
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="mtran", description="Automatic locomotion design for M-TRAN II modular robots.")
+    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    p = sub.add_parser("validate", help="check a configuration")
+    p.add_argument("config", help="preset name or configuration file")
+    p.set_defaults(func=cmd_validate)
+    p = sub.add_parser("show", help="summary and picture of a configuration")
+    p.add_argument("config")
+    p.add_argument("--out", metavar="PICTURE.png")
+    p.add_argument("--width", type=int, default=480)
+    p.add_argument("--height", type=int, default=360)
+    _common(p)
+    p.set_defaults(func=cmd_show)
+    p = sub.add_parser("export-mjcf", help="write the MJCF of a configuration")
+    p.add_argument("config")
+    p.add_argument("--out", required=True, metavar="model.xml")
+    _common(p)
+    p.set_defaults(func=cmd_export)
+    p = sub.add_parser("simulate", help="one episode: metrics, trajectory, plot, video")
+    p.add_argument("config")
+    p.add_argument("--genome", metavar="FILE", help="a genome JSON or a run's best.json")
+    p.add_argument("--seed", type=int, help="random genome seed (without --genome)")
+    p.add_argument("--seconds", type=float)
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.add_argument("--no-video", action="store_true")
+    _common(p)
+    p.set_defaults(func=cmd_simulate)
+    p = sub.add_parser("evolve", help="evolve a CPG network (the main job)")
+    p.add_argument("config", nargs="?", help="preset or file (default: the embedded default job)")
+    p.add_argument("--population", type=int)
+    p.add_argument("--generations", type=int)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--seeds", metavar="0-9", help="several runs in one batch")
+    p.add_argument("--seconds", type=float, help="episode length (paper: 15)")
+    p.add_argument("--out", metavar="DIR")
+    p.add_argument("--paper", action="store_true", help="Table I in full: 150 x 150, 15 s")
+    p.add_argument("--resume", metavar="RUN_DIR")
+    p.add_argument("--backend", choices=["auto", "mjx", "cpu"])
+    p.add_argument("--optimizer", choices=["ga", "es"])
+    p.add_argument("--force", action="store_true", help="replace a run already in --out")
+    p.add_argument("--quiet", action="store_true")
+    _common(p)
+    p.set_defaults(func=cmd_evolve)
+    p = sub.add_parser("bench", help="throughput benchmark (benchmarks/throughput.py options)", add_help=False)
+    p.add_argument("rest", nargs=argparse.REMAINDER)
+    p.set_defaults(func=cmd_bench)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except MtranError as e:
+        print(f"mtran {args.cmd}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"mtran {args.cmd}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
