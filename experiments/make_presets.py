@@ -59,7 +59,7 @@ def hang_legs(name, modules, legs, body_bends=()):
     return best[1]
 
 
-def quadruped(posture: bool):
+def quadruped(posture: bool, body_bend: int = 15):
     # Left chain y=0, x=0..7 (active at even x); right chain y=3, x=-1..6 (shifted one
     # cell, as the checkerboard requires for a centre module joining them at x=4).
     L = [(0, 1), (2, 3), (4, 5), (6, 7)]  # rear leg, rear body, front body, front leg
@@ -77,7 +77,7 @@ def quadruped(posture: bool):
     if posture:
         legs = [(3, 0, 75), (4, 0, 75), (7, 1, 75), (8, 1, 75)]
         # the body block that carries each leg turns 15 deg more, so each leg hangs plumb
-        bends = [(2, 1, 15, 3), (1, 1, 15, 4), (6, 0, 15, 7), (5, 0, 15, 8)]
+        bends = [(2, 1, body_bend, 3), (1, 1, body_bend, 4), (6, 0, body_bend, 7), (5, 0, body_bend, 8)]
         ms = hang_legs("four_legged", ms, legs, bends)
     return ms
 
@@ -110,14 +110,15 @@ def main():
           quadruped(True), QUAD_MIRROR)
     write("h_shaped", "(b) H-shaped: the connections of (a), flat posture (wave-like motion).",
           QUAD_NOTES, quadruped(False), QUAD_MIRROR)
-    six = quadruped(True)
+    six = quadruped(True, body_bend=0)  # six legs splay 15 deg: the body joints carry less
     # middle legs on the outer side faces of the rear body modules (x=3 left, x=2 right)
     six.append(mod("LML", (3, -1, 0), (3, -2, 0), "x"))
     six.append(mod("RML", (2, 4, 0), (2, 5, 0), "x"))
     six = hang_legs("six_legged", six, [(9, 0, 75), (10, 0, 75)])
     write("six_legged", "(c) Six-legged: the four-legged structure plus two middle legs (11 modules).",
           "Sourced: six short legs, the slowest cycle (1.06 Hz), 19 cm/s. Guessed: (a) plus one "
-          "module hanging from the outer side face of each rear body module.", six)
+          "module hanging from the outer side face of each rear body module; legs turned 75 deg and "
+          "splayed 15 deg (no body bend), so that no motor is loaded past its 1.9 N m at rest.", six)
     ring = [(0, 0), (1, 0), (2, 0), (3, 0), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3), (0, 3), (0, 2), (0, 1)]
     corner = {(0, 0): 90, (3, 0): -90, (3, 3): 90, (0, 3): -90}
     wheel = []

@@ -38,6 +38,8 @@ class Episode:
     stall_torque: float
     no_load_speed: float
     ctrl_limit: float
+    servo_kp: float  # playback position servo, per rad
+    servo_kd: float  # per rad/s
 
     @property
     def seconds(self) -> float:
@@ -66,6 +68,8 @@ def make_episode(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> Episo
         stall_torque=mot["stall_torque"],
         no_load_speed=mot["no_load_speed"],
         ctrl_limit=mot["ctrl_limit"],
+        servo_kp=mot["servo_kp"],
+        servo_kd=mot["servo_kd"],
     )
 
 

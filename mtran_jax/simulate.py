@@ -30,11 +30,11 @@ class Trajectory(NamedTuple):
     connection_force: np.ndarray  # (T,) largest force at any connection or loop weld, N
 
 
-def servo(ep: E.Episode, kp: float, kd: float) -> Callable:
+def servo(ep: E.Episode) -> Callable:
     """Position servo through the same motors: u = kp (target - angle) - kd omega."""
 
     def law(target, angle, omega):
-        return np.clip(kp * (target - angle) - kd * omega, -ep.ctrl_limit, ep.ctrl_limit)
+        return np.clip(ep.servo_kp * (target - angle) - ep.servo_kd * omega, -ep.ctrl_limit, ep.ctrl_limit)
 
     return law
 
@@ -59,8 +59,6 @@ def run(
     genome: Genome | None = None,
     playback: np.ndarray | None = None,
     push: Callable[[float, mujoco.MjData], None] | None = None,
-    kp: float = 20.0,
-    kd: float = 0.5,
 ) -> tuple[Metrics, Trajectory]:
     """Simulates one episode: the CPG of ``genome`` or, with ``playback`` (T, num) target
     angles, the position servo. ``push(t, d)`` may set ``d.xfrc_applied`` each step."""
@@ -69,7 +67,7 @@ def run(
     mujoco.mj_forward(mjm, d)
     com_adr = int(mjm.sensor("com").adr[0])
     step = jax.jit(lambda g, c, a, t: E.control(ep, g, c, a, t))
-    law = servo(ep, kp, kd)
+    law = servo(ep)
     num = ep.num
     if genome is None:
         genome = Genome(jnp.zeros((num, num), jnp.int8), jnp.zeros((num, 4), jnp.float32))

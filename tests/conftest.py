@@ -1,0 +1,35 @@
+"""Shared fixtures: tiny structures, short episodes, small populations (CPU, CI-sized)."""
+
+import os
+
+import mtran_jax  # noqa: F401  (process defaults before jax loads)
+import jax
+import pytest
+
+# compiled programs are cached on disk between test runs
+jax.config.update("jax_compilation_cache_dir", os.path.join(os.path.dirname(__file__), "..", ".jax_cache"))
+jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+from mtran_jax import episode, mjcf, morphology, settings  # noqa: E402
+
+
+def short(seconds=1.0, **more):
+    pairs = {"episode.seconds": seconds, **more}
+    return settings.override(settings.defaults(), pairs)
+
+
+@pytest.fixture(scope="session")
+def two_module():
+    """The two-module structure with 1 s episodes: (morph, mjm, ep, cfg)."""
+    cfg = short(1.0)
+    morph = morphology.load("two_module")
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    return morph, mjm, episode.make_episode(mjm, morph, cfg), cfg
+
+
+@pytest.fixture(scope="session")
+def mjx_evaluate(two_module):
+    from mtran_jax import rollout
+
+    morph, mjm, ep, cfg = two_module
+    return rollout.make_evaluator(mjm, ep)

@@ -1,0 +1,184 @@
+import json
+
+import mujoco
+import numpy as np
+import pytest
+
+from mtran_jax import ConfigurationError, episode, mjcf, morphology, settings, simulate
+
+PRESETS = morphology.preset_names()
+SIZES = {"four_legged": 9, "h_shaped": 9, "wheel": 6, "thread": 4, "four_legged_b": 5, "single": 1, "two_module": 2}
+
+
+def test_every_named_preset_exists_with_its_size():
+    assert set(SIZES) | {"six_legged"} == set(PRESETS)
+    for name, n in SIZES.items():
+        assert len(morphology.load(name).modules) == n
+    assert len(morphology.load("six_legged").modules) >= 11
+
+
+@pytest.mark.parametrize("name", PRESETS)
+@pytest.mark.parametrize("module_collision", [False, True])
+def test_preset_builds_for_mujoco_and_mjx(name, module_collision):
+    from mtran_jax import rollout  # noqa: F401  (quiet mjx import)
+    from mujoco import mjx
+
+    cfg = settings.override(settings.defaults(), {"physics.module_collision": module_collision})
+    morph = morphology.load(name)
+    m = mjcf.build_model(morph, cfg)
+    assert m.nu == 2 * len(morph.modules)
+    assert m.njnt == 1 + 2 * len(morph.modules)  # the free root and two hinges per module
+    assert np.isclose(m.body_mass.sum(), 0.4 * len(morph.modules))
+    mjx.put_model(m)
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_preset_rests_and_holds_its_posture(name):
+    """Joints held at the posture by a position servo through the motors: within 2 deg for 2 s."""
+    cfg = settings.override(settings.defaults(), {"episode.seconds": 2.01})
+    morph = morphology.load(name)
+    m = mjcf.build_model(morph, cfg)
+    ep = episode.make_episode(m, morph, cfg)
+    d = mjcf.init_data(m)
+    low = mjcf._lowest_point(m, d)
+    assert abs(low) < 1e-6  # lowest point on the ground
+    target = np.tile(morph.posture_rad(), (ep.n_ctrl, 1))
+    metrics, traj = simulate.run(m, ep, playback=target)
+    assert np.isfinite(traj.qpos).all()
+    err = np.degrees(np.abs(traj.angles - morph.posture_rad()))
+    assert err.max() < 2.0, f"{name}: posture drifted {err.max():.2f} deg"
+
+
+def test_wheel_loop_closes_and_rolls_when_pushed():
+    cfg = settings.override(settings.defaults(), {"episode.seconds": 3.0})
+    morph = morphology.load("wheel")
+    m = mjcf.build_model(morph, cfg)
+    d = mjcf.init_data(m)
+    (name, dp, da), = mjcf.loop_residuals(m, d)
+    assert dp < 1e-4 and da < 1e-4  # far inside the 1 mm, 1 deg tolerance
+    ep = episode.make_episode(m, morph, cfg)
+    top = int(np.argmax([d.xpos[m.body(f"{mm.name}_{k}").id][2] for mm in morph.modules for k in ("active", "passive")]))
+    body = m.body(f"{morph.modules[top // 2].name}_{'active' if top % 2 == 0 else 'passive'}").id
+
+    def push(t, data):
+        data.xfrc_applied[:] = 0
+        if t < 0.5:
+            data.xfrc_applied[body, 0] = 3.0  # N, horizontal at the top
+
+    target = np.tile(morph.posture_rad(), (ep.n_ctrl, 1))
+    metrics, traj = simulate.run(m, ep, playback=target, push=push)
+    assert np.linalg.norm(traj.com[-1, :2] - traj.com[0, :2]) >= 0.12  # one module length
+    assert np.degrees(np.abs(traj.angles - morph.posture_rad())).max() < 5.0
+
+
+def _one(**module):
+    base = {"name": "m0", "active": [0, 0, 0], "passive": [1, 0, 0], "axis": "y"}
+    return {"modules": [{**base, **module}]}
+
+
+def _two(**second):
+    first = {"name": "m0", "active": [0, 0, 0], "passive": [1, 0, 0], "axis": "y"}
+    return {"modules": [first, {"name": "m1", "active": [2, 0, 0], "passive": [3, 0, 0], "axis": "y", **second}]}
+
+
+INVALID = [
+    ("unknown top key", {"modules": _one()["modules"], "modlues": []}, "unknown key 'modlues'"),
+    ("misspelt module key", {"modules": [{**_one()["modules"][0], "axsi": "y"}]}, "unknown key 'axsi'"),
+    ("missing field", {"modules": [{"active": [0, 0, 0], "axis": "y"}]}, "missing field 'passive'"),
+    ("empty", {"modules": []}, "empty structure"),
+    ("two blocks in a cell", _two(active=[1, 0, 0], passive=[2, 0, 0]), "two blocks in cell [1, 0, 0]"),
+    ("not adjacent", _one(passive=[2, 0, 0]), "blocks not adjacent"),
+    ("axis parallel", _one(axis="x"), "axis parallel to the module"),
+    ("lattice angle", _one(lattice_angles=[45, 0]), "lattice_angles[0]: 45 is not one of -90, 0, 90"),
+    ("posture range", _one(posture=[0, 95]), "posture[1]: 95 deg is outside"),
+    ("passive-passive", _two(active=[3, 0, 0], passive=[2, 0, 0]), None),
+    ("active-active", {"modules": [{"name": "a", "active": [1, 0, 0], "passive": [0, 0, 0], "axis": "y"},
+                                     {"name": "b", "active": [2, 0, 0], "passive": [3, 0, 0], "axis": "y"}]}, None),
+    ("falls apart", _two(active=[5, 0, 0], passive=[6, 0, 0]), "structure falls apart: m1"),
+    ("bad axis", _one(axis="w"), "axis: 'w' is not one of"),
+    ("bad stated connection", {**_two(), "connections": [{"active": "m1", "passive": "m1"}]}, "no facing connection"),
+]
+
+
+@pytest.mark.parametrize("label,data,message", INVALID, ids=[i[0] for i in INVALID])
+def test_invalid_configurations_are_refused_with_their_reason(label, data, message):
+    with pytest.raises(ConfigurationError) as e:
+        morphology.parse(data, "cfg")
+    text = str(e.value)
+    assert "\n" not in text
+    if label == "active-active":
+        assert "active-active mating faces" in text
+    elif label == "passive-passive":
+        assert "passive-passive mating faces" in text
+    else:
+        assert message in text, text
+
+
+def test_malformed_json_names_line(tmp_path):
+    p = tmp_path / "bad.json"
+    p.write_text('{"modules": [\n  {"active": [0,0,0],}\n]}')
+    with pytest.raises(ConfigurationError, match="malformed JSON at line 2"):
+        morphology.load(str(p))
+
+
+def test_posture_that_breaks_a_loop_is_refused():
+    data = morphology.read("wheel")
+    data["modules"][0]["posture"] = [0, 0]
+    morph = morphology.parse(data, "wheel")
+    with pytest.raises(ConfigurationError, match="breaks the closed loop"):
+        mjcf.build_model(morph)
+
+
+EXPECTED_CONNECTIONS = {"single": 0, "two_module": 1, "thread": 3, "four_legged": 8, "h_shaped": 8,
+                        "six_legged": 10, "wheel": 6, "four_legged_b": 4}
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_connection_inference(name):
+    morph = morphology.load(name)
+    assert len(morph.connections) == EXPECTED_CONNECTIONS[name]
+    if name == "two_module":
+        assert [(c.active, c.passive) for c in morph.connections] == [(1, 0)]
+    if name == "wheel":  # each module's passive block holds the next module's active block
+        assert sorted((c.active, c.passive) for c in morph.connections) == sorted(((i + 1) % 6, i) for i in range(6))
+
+
+def test_stated_connections_are_checked_and_used():
+    data = {**_two(), "connections": [{"active": "m1", "passive": "m0"}]}
+    assert len(morphology.parse(data).connections) == 1
+
+
+def test_four_legged_follows_the_paper_numbering():
+    morph = morphology.load("four_legged")
+    m = mjcf.build_model(morph)
+    d = mjcf.init_data(m)
+    names = morph.joint_names()
+    # CPGs 6 and 8 are joint 0 (active block) of modules 3 and 4, the front legs' base joints
+    assert names[6] == f"{morph.modules[3].name}_j0" and names[8] == f"{morph.modules[4].name}_j0"
+    com = d.subtree_com[1]
+    for mi in (3, 4):
+        base = d.xpos[m.body(f"{morph.modules[mi].name}_active").id]
+        foot = d.xpos[m.body(f"{morph.modules[mi].name}_passive").id]
+        assert base[0] > com[0] and foot[2] < base[2] - 0.03  # a front leg, hanging down
+    half = {0, 10, 11, 2, 3, 8, 9, 16, 17}
+    pairs = dict(morph.mirror)
+    assert set(pairs) == half and set(pairs.values()) == set(range(18)) - half
+    for i, j in morph.mirror:  # the mirror pairs lie on opposite sides (y), same place along x
+        bi = d.xpos[m.jnt_bodyid[m.joint(names[i]).id]]
+        bj = d.xpos[m.jnt_bodyid[m.joint(names[j]).id]]
+        assert abs((bi[1] - com[1]) + (bj[1] - com[1])) < 0.07 or i == 0
+    assert max(abs(a) for mm in morph.modules for a in mm.posture) <= 75.0
+
+
+def test_export_is_plain_mujoco(tmp_path):
+    xml = mjcf.build_xml(morphology.load("thread"))
+    p = tmp_path / "m.xml"
+    p.write_text(xml)
+    m = mujoco.MjModel.from_xml_path(str(p))
+    assert m.nkey == 1 and m.nu == 8
+
+
+def test_preset_files_say_what_is_sourced():
+    for name in PRESETS:
+        data = json.loads(json.dumps(morphology.read(name)))
+        assert data["notes"] and data["description"]
