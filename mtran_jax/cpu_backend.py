@@ -40,11 +40,11 @@ class CpuEvaluator:
         self.qpos_sl = slice(t, t + mjm.nq)
         self.qvel_sl = slice(t + mjm.nq, t + mjm.nq + mjm.nv)
         self.com_sl = slice(int(mjm.sensor("com").adr[0]), int(mjm.sensor("com").adr[0]) + 3)
-        cpu = jax.devices("cpu")[0]
-        self._start = jax.jit(jax.vmap(lambda g: E.start(ep, g)), device=cpu)
-        self._control = jax.jit(jax.vmap(lambda g, c, a, t: E.control(ep, g, c, a, t), in_axes=(0, 0, 0, None)), device=cpu)
-        self._bounds = jax.jit(jax.vmap(lambda q, v, c: E.within_bounds(ep, q, v, c)), device=cpu)
-        self._finish = jax.jit(jax.vmap(lambda p, c: E.finish(ep, p, c)), device=cpu)
+        self.cpu = jax.devices("cpu")[0]
+        self._start = jax.jit(jax.vmap(lambda g: E.start(ep, g)))
+        self._control = jax.jit(jax.vmap(lambda g, c, a, t: E.control(ep, g, c, a, t), in_axes=(0, 0, 0, None)))
+        self._bounds = jax.jit(jax.vmap(lambda q, v, c: E.within_bounds(ep, q, v, c)))
+        self._finish = jax.jit(jax.vmap(lambda p, c: E.finish(ep, p, c)))
 
     def warmup(self, genomes: Genome) -> None:
         """Compiles the CPG and metric steps for this batch shape (kept out of timings)."""
@@ -58,11 +58,15 @@ class CpuEvaluator:
     def close(self):
         self.pool.close()
 
-    def evaluate(self, genomes: Genome, trajectory: bool = False) -> Metrics:
+    def evaluate(self, genomes: Genome) -> Metrics:
+        with jax.default_device(self.cpu):  # the CPG steps stay beside the CPU physics
+            return self._evaluate(genomes)
+
+    def _evaluate(self, genomes: Genome) -> Metrics:
         ep, m = self.ep, self.mjm
         lead = genomes.weights.shape[:-2]
         g = jax.tree.map(lambda x: jnp.asarray(x).reshape((-1,) + x.shape[len(lead) :]), genomes)
-        g = jax.device_put(g, jax.devices("cpu")[0])
+        g = jax.device_put(g, self.cpu)
         n = g.weights.shape[0]
         state = np.tile(self.state0, (n, 1))
         carry = self._start(g)

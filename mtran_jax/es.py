@@ -2,7 +2,8 @@
 genome, with an optax optimizer (Adam) on the search distribution's mean.
 
 Relaxation: real weights w, evaluated as round(clip(w, -1, 1)) in {-1, 0, 1}; initial states
-clipped to their ranges. Antithetic Gaussian perturbations, centred-rank fitness shaping.
+clipped to their ranges. The population is the mean itself (so the best genome tracks the
+search distribution's centre) and antithetic Gaussian pairs; centred-rank fitness shaping.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from .genome import Genome
 
 
 class ESConfig(NamedTuple):
-    population: int  # even: antithetic pairs
+    population: int  # 1 + 2k: the mean itself, then k antithetic pairs
     sigma: float
     learning_rate: float
     weight_scale: float  # initial spread of the relaxed weights
@@ -37,7 +38,7 @@ def make_config(cfg, mask) -> ESConfig:
     from .genome import bounds
 
     lo, hi = bounds(cfg)
-    pop = cfg["ga"]["population"] - cfg["ga"]["population"] % 2
+    pop = 1 + 2 * ((cfg["ga"]["population"] - 1) // 2)
     es = cfg["es"]
     return ESConfig(pop, es["sigma"], es["learning_rate"], es["weight_scale"], lo, hi, np.asarray(mask, np.int8))
 
@@ -47,9 +48,15 @@ def _optimizer(cfg: ESConfig):
 
 
 def _scale(cfg: ESConfig) -> Genome:
-    """Per-coordinate scale of the search space (weights 1, states their range)."""
+    """Per-coordinate scale of the search space: each coordinate's range (weights: the
+    relaxed interval [-1.5, 1.5] that rounds to {-1, 0, 1})."""
     num = cfg.mask.shape[0]
-    return Genome(jnp.ones((num, num)), jnp.broadcast_to(jnp.asarray(cfg.hi - cfg.lo), (num, 4)))
+    return Genome(jnp.full((num, num), 3.0), jnp.broadcast_to(jnp.asarray(cfg.hi - cfg.lo), (num, 4)))
+
+
+def _project(mean: Genome, cfg: ESConfig) -> Genome:
+    """Keeps the mean where the search is not flat: weights in [-1.5, 1.5], states in range."""
+    return Genome(jnp.clip(mean.weights, -1.5, 1.5), jnp.clip(mean.init, jnp.asarray(cfg.lo), jnp.asarray(cfg.hi)))
 
 
 def decode(mean: Genome, cfg: ESConfig) -> Genome:
@@ -67,7 +74,7 @@ def init(key: jax.Array, cfg: ESConfig) -> ESState:
 
 
 def _noise(key, cfg: ESConfig, mean: Genome) -> Genome:
-    half = cfg.population // 2
+    half = (cfg.population - 1) // 2
     kw, ki = jax.random.split(key)
     eps = Genome(jax.random.normal(kw, (half,) + mean.weights.shape), jax.random.normal(ki, (half,) + mean.init.shape))
     return jax.tree.map(lambda e: jnp.concatenate([e, -e]), eps)  # antithetic
@@ -76,17 +83,18 @@ def _noise(key, cfg: ESConfig, mean: Genome) -> Genome:
 def ask(state: ESState, cfg: ESConfig) -> Genome:
     eps = _noise(state.key, cfg, state.mean)
     scale = _scale(cfg)
-    cand = jax.tree.map(lambda m, e, s: m + cfg.sigma * s * e, state.mean, eps, scale)
+    cand = jax.tree.map(lambda m, e, s: jnp.concatenate([m[None], m + cfg.sigma * s * e]), state.mean, eps, scale)
     return jax.vmap(lambda g: decode(g, cfg))(cand)
 
 
 def tell(state: ESState, population: Genome, fitness: jax.Array, cfg: ESConfig) -> ESState:
     eps = _noise(state.key, cfg, state.mean)
-    ranks = jnp.argsort(jnp.argsort(jnp.where(jnp.isfinite(fitness), fitness, -jnp.inf)))
-    shaped = ranks / (fitness.shape[0] - 1) - 0.5  # centred ranks in [-0.5, 0.5]
-    grad = jax.tree.map(lambda e: -jnp.tensordot(shaped, e, axes=1) / (cfg.population * cfg.sigma), eps)
+    f = jnp.where(jnp.isfinite(fitness[1:]), fitness[1:], -jnp.inf)  # the pairs; [0] is the mean
+    ranks = jnp.argsort(jnp.argsort(f))
+    shaped = ranks / (f.shape[0] - 1) - 0.5  # centred ranks in [-0.5, 0.5]
+    grad = jax.tree.map(lambda e: -jnp.tensordot(shaped, e, axes=1) / (f.shape[0] * cfg.sigma), eps)
     updates, opt = _optimizer(cfg).update(grad, state.opt, state.mean)
     updates = jax.tree.map(lambda u, s: u * s, updates, _scale(cfg))  # steps relative to each range
-    mean = optax.apply_updates(state.mean, updates)
+    mean = _project(optax.apply_updates(state.mean, updates), cfg)
     key, _ = jax.random.split(state.key)
     return ESState(mean, opt, key)
