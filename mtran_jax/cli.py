@@ -195,8 +195,6 @@ def cmd_evolve(args) -> int:
         out = args.out or f"runs/{Path(str(config)).stem}"
         seeds = _seeds(args.seeds) if args.seeds else None
         backend = evolve.pick_backend(args.backend or cfg["run"]["backend"])
-        print(f"mtran evolve: backend {backend} ({'GPU' if backend == 'mjx' else 'MuJoCo C on all cores'}), "
-              f"output {out}", file=sys.stderr)
         res = evolve.evolve(config, out, cfg, seeds=seeds, backend=backend, optimizer=args.optimizer, force=args.force,
                             progress=not args.quiet, log=lambda s: print(s, file=sys.stderr))
     for b in res.best:

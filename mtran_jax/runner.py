@@ -241,6 +241,8 @@ def evolve(
             out = Path(out)
             _prepare_out(out, force)
     morph = morphology.parse(config_data, str(config_data.get("name", config)))
+    where = "MJX on " + jax.default_backend().upper() if backend == "mjx" else "MuJoCo C on all CPU cores"
+    log(f"mtran evolve: {morph.name}, backend {backend} ({where}), {optimizer}, output {out}")
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     ep = episode.make_episode(mjm, morph, cfg)
     opt = optimizers.make(optimizer, cfg, morph)

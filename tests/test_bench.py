@@ -1,0 +1,20 @@
+import json
+import math
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+
+def test_benchmark_runs_end_to_end_at_a_tiny_size(tmp_path):
+    import throughput
+
+    out = tmp_path / "b.json"
+    throughput.main(["--configs", "two_module", "--pops", "4", "--seconds", "0.15", "--repeats", "1", "--out", str(out)])
+    d = json.loads(out.read_text())
+    assert {"cpu", "cores", "device", "jax", "mujoco"} <= set(d["host"])
+    row = d["rows"][0]
+    for side in ("mjx", "cpu"):
+        for k in ("run_s", "steps_per_s", "s_per_generation_15s"):
+            assert math.isfinite(row[side][k]) and row[side][k] > 0
+    assert row["mjx"]["compile_s"] > 0 and math.isfinite(row["mjx_over_cpu"])

@@ -1,0 +1,72 @@
+import json
+import subprocess
+import sys
+
+import mujoco
+import pytest
+
+from mtran_jax import cli
+
+
+def mtran(*args):
+    p = subprocess.run([sys.executable, "-m", "mtran_jax.cli", *args], capture_output=True, text=True, timeout=600)
+    return p.returncode, p.stdout, p.stderr
+
+
+BAD = [
+    (["validate", "no_such_thing"], "no such file and no preset"),
+    (["evolve", "two_module", "--popultion", "5"], "did you mean --population"),
+    (["evolve", "two_module", "--set", "ga.sratee=0.3"], "unknown setting 'ga.sratee'"),
+    (["evolve", "two_module", "--set", "ga.s_rate=-0.5"], "ga.s_rate: must be in (0, 1)"),
+    (["evolve", "two_module", "--population", "2"], "ga.population: must be at least 4"),
+    (["evolve", "two_module", "--out", "/proc/forbidden"], "not writable"),
+    (["evolve", "--resume", "/nonexistent/run"], "not a run folder"),
+    (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
+]
+
+
+@pytest.mark.parametrize("args,message", BAD, ids=[" ".join(b[0][:3]) for b in BAD])
+def test_bad_input_is_one_line_and_nonzero(args, message):
+    rc, out, err = mtran(*args)
+    assert rc == 2
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and message in lines[0], err
+    assert "Traceback" not in err
+
+
+def test_bad_configuration_file(tmp_path):
+    p = tmp_path / "c.json"
+    p.write_text(json.dumps({"modules": [{"active": [0, 0, 0], "passive": [1, 0, 0], "axis": "x"}]}))
+    rc, out, err = mtran("validate", str(p))
+    assert rc == 2 and "axis parallel to the module" in err and len(err.strip().splitlines()) == 1
+
+
+def test_validate_show_export(tmp_path):
+    assert cli.main(["validate", "wheel"]) == 0
+    png = tmp_path / "w.png"
+    assert cli.main(["show", "wheel", "--out", str(png), "--width", "160", "--height", "120"]) == 0
+    assert png.stat().st_size > 1000
+    xml = tmp_path / "m.xml"
+    assert cli.main(["export-mjcf", "four_legged", "--out", str(xml)]) == 0
+    assert mujoco.MjModel.from_xml_path(str(xml)).nu == 18
+
+
+def test_simulate_writes_metrics_trajectory_plot_video(tmp_path):
+    out = tmp_path / "sim"
+    assert cli.main(["simulate", "two_module", "--seconds", "0.6", "--seed", "3", "--out", str(out)]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert {"fitness", "length", "width", "loss", "frequency", "speed_cm_s", "valid"} <= set(m)
+    assert (out / "trajectory.csv").read_text().startswith("time_s,m0_j0_angle")
+    assert (out / "trajectory.png").exists()
+    assert (out / "video.gif").exists() or (out / "video.mp4").exists()
+
+
+def test_evolve_then_resume_from_the_command_line(tmp_path):
+    out = tmp_path / "run"
+    args = ["evolve", "two_module", "--population", "6", "--generations", "2", "--seconds", "0.45",
+            "--backend", "cpu", "--out", str(out), "--quiet", "--set", "ga.stop_tolerance=0"]
+    assert cli.main(args) == 0
+    rc, _, err = mtran("evolve", "two_module", "--out", str(out), "--backend", "cpu")
+    assert rc == 2 and "--resume" in err
+    assert cli.main(["evolve", "--resume", str(out), "--generations", "3", "--quiet"]) == 0
+    assert len((out / "metrics.jsonl").read_text().splitlines()) == 3

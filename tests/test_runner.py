@@ -1,0 +1,103 @@
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from mtran_jax import MtranError, evolve, settings
+
+
+def tiny(**kw):
+    pairs = {"episode.seconds": 0.6, "ga.population": 8, "ga.generations": 6, "ga.stop_tolerance": 0.0, **kw}
+    return settings.override(settings.defaults(), pairs)
+
+
+def strip(history):
+    return [[{k: v for k, v in h.items() if k != "seconds"} for h in run] for run in history]
+
+
+@pytest.mark.parametrize("backend", ["cpu", "mjx"])
+def test_tiny_evolution_raises_the_best_fitness(backend, tmp_path):
+    cfg = tiny(**{"ga.generations": 8 if backend == "cpu" else 5})
+    r = evolve("two_module", tmp_path / "run", cfg, backend=backend, outputs=False)
+    best = [h["best"] for h in r.history[0]]
+    assert best[-1] > best[0]
+    assert np.all(np.diff(best) >= -1e-4)  # elitism
+    lines = (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
+    assert len(lines) == len(best) and {"best", "mean", "std", "length", "width", "loss", "valid", "seconds"} <= set(json.loads(lines[0]))
+
+
+def test_resume_equals_uninterrupted_bit_for_bit(tmp_path):
+    full = evolve("two_module", tmp_path / "full", tiny(), backend="cpu", outputs=False)
+    evolve("two_module", tmp_path / "part", tiny(**{"ga.generations": 3}), backend="cpu", outputs=False)
+    resumed = evolve(resume=tmp_path / "part", generations=6, outputs=False)
+    assert strip(resumed.history) == strip(full.history)
+    for a, b in zip(resumed.best[0]["genome"], full.best[0]["genome"], strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_resume_refuses_other_settings_and_out_refuses_overwrite(tmp_path):
+    evolve("two_module", tmp_path / "r", tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
+    with pytest.raises(MtranError, match="ga.s_rate"):
+        evolve(resume=tmp_path / "r", cfg=tiny(**{"ga.s_rate": 0.5}), outputs=False)
+    with pytest.raises(MtranError, match="already holds a run"):
+        evolve("two_module", tmp_path / "r", tiny(), backend="cpu", outputs=False)
+
+
+def test_damaged_latest_checkpoint_falls_back(tmp_path):
+    full = evolve("two_module", tmp_path / "full", tiny(), backend="cpu", outputs=False)
+    evolve("two_module", tmp_path / "r", tiny(**{"ga.generations": 4}), backend="cpu", outputs=False)
+    latest = tmp_path / "r" / "checkpoints" / "4" / "state"
+    for f in latest.rglob("*"):
+        if f.is_file():
+            f.write_bytes(b"garbage")
+    logs = []
+    resumed = evolve(resume=tmp_path / "r", generations=6, outputs=False, log=logs.append)
+    assert any("checkpoint 4" in m and "damaged" in m for m in logs)
+    assert strip(resumed.history) == strip(full.history)
+
+
+def test_sigkill_then_resume(tmp_path):
+    out = tmp_path / "k"
+    code = (
+        "from mtran_jax import evolve, settings\n"
+        "cfg = settings.override(settings.defaults(), {'episode.seconds': 0.6, 'ga.population': 8,"
+        " 'ga.generations': 200, 'ga.stop_tolerance': 0.0})\n"
+        f"evolve('two_module', {str(out)!r}, cfg, backend='cpu', outputs=False)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code], env=os.environ.copy())
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        ck = out / "checkpoints"
+        if ck.exists() and len([d for d in ck.iterdir() if d.name.isdigit()]) >= 2:
+            break
+        time.sleep(0.2)
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    r = evolve(resume=out, generations=int(max(int(d.name) for d in (out / "checkpoints").iterdir() if d.name.isdigit())) + 2,
+               outputs=False)
+    gens = [h["generation"] for h in r.history[0]]
+    assert gens == list(range(1, len(gens) + 1))
+
+
+def test_two_seed_batch_equals_single_runs_on_cpu(tmp_path):
+    both = evolve("two_module", tmp_path / "b", tiny(**{"ga.generations": 3}), seeds=[0, 1], backend="cpu", outputs=False)
+    one = evolve("two_module", tmp_path / "s1", tiny(**{"ga.generations": 3, "run.seed": 1}), backend="cpu", outputs=False)
+    assert strip([both.history[1]]) == strip(one.history)
+    assert (tmp_path / "b" / "seed_0" / "metrics.jsonl").exists() and (tmp_path / "b" / "seed_1" / "metrics.jsonl").exists()
+
+
+def test_outputs_of_a_finished_run(tmp_path):
+    evolve("two_module", tmp_path / "o", tiny(**{"ga.generations": 2}), backend="cpu")
+    for f in ("best.json", "fitness.png", "playback.csv", "gait.png", "config.json"):
+        assert (tmp_path / "o" / f).exists(), f
+    head = (tmp_path / "o" / "playback.csv").read_text().splitlines()
+    assert head[0] == "time_s,m0_j0,m0_j1,m1_j0,m1_j1" and head[1].startswith("0.015,")
+    best = json.loads((tmp_path / "o" / "best.json").read_text())
+    assert len(best["genome"]["weights"]) == 4 and "settings" in best
+    shutil.rmtree(tmp_path / "o")
