@@ -18,11 +18,11 @@ import platform
 import sys
 import time
 
-import mtran_jax  # noqa: F401  (process defaults first)
 import jax
 import mujoco
 import numpy as np
 
+import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import cpu_backend, episode, genome, mjcf, morphology, rollout, settings
 
 
@@ -71,8 +71,13 @@ def time_mjx(mjm, ep, pop, repeats: int) -> dict:
         t0 = time.perf_counter()
         out = jax.block_until_ready(compiled(g))
         times.append(time.perf_counter() - t0)
-    return {"compile_s": compile_s, "run_s": min(times), "runs_s": times, "valid": int(np.sum(out.valid)),
-            "fitness_median": float(np.median(out.fitness))}
+    return {
+        "compile_s": compile_s,
+        "run_s": min(times),
+        "runs_s": times,
+        "valid": int(np.sum(out.valid)),
+        "fitness_median": float(np.median(out.fitness)),
+    }
 
 
 def time_cpu(mjm, ep, pop, nthread: int) -> dict:
@@ -91,7 +96,9 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", nargs="+", default=["four_legged"])
     ap.add_argument("--pops", nargs="+", type=int, default=[150, 1500])
-    ap.add_argument("--cpu-pops", nargs="*", type=int, default=None, help="populations for the CPU backend (default: --pops)")
+    ap.add_argument(
+        "--cpu-pops", nargs="*", type=int, default=None, help="populations for the CPU backend (default: --pops)"
+    )
     ap.add_argument("--seconds", type=float, default=1.5, help="episode length timed")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")

@@ -14,21 +14,30 @@ import argparse
 import json
 from pathlib import Path
 
-import mtran_jax  # noqa: F401
 import jax.numpy as jnp
 import numpy as np
 
+import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, mjcf, morphology, settings, simulate
 from mtran_jax.genome import Genome
 
-PAPER = {"stand-alone": (0.55, None), "Case I": (0.88, 0.0), "Case II": (0.95, np.pi), "Case III": (1.25, 2 * np.pi / 3)}
+PAPER = {
+    "stand-alone": (0.55, None),
+    "Case I": (0.88, 0.0),
+    "Case II": (0.95, np.pi),
+    "Case III": (1.25, 2 * np.pi / 3),
+}
 
 
 def cases():
     w3 = np.zeros((4, 4))
     w3[1, 0] = w3[2, 1] = w3[0, 2] = -1
-    return [("stand-alone", "single", np.zeros((2, 2)), [0]), ("Case I", "single", np.array([[0, 1], [1, 0]]), [0, 1]),
-            ("Case II", "single", np.array([[0, -1], [-1, 0]]), [0, 1]), ("Case III", "two_module", w3, [0, 1, 2])]
+    return [
+        ("stand-alone", "single", np.zeros((2, 2)), [0]),
+        ("Case I", "single", np.array([[0, 1], [1, 0]]), [0, 1]),
+        ("Case II", "single", np.array([[0, -1], [-1, 0]]), [0, 1]),
+        ("Case III", "two_module", w3, [0, 1, 2]),
+    ]
 
 
 def run(seconds: float, seed: int, set_=()):
@@ -48,11 +57,25 @@ def run(seconds: float, seed: int, set_=()):
         half = slice(len(traj.output) // 2, None)
         out = traj.output[half]
         freq = analysis.frequency(out[:, used[0]], ep.control_dt)
-        phases = [analysis.phase_difference(out[:, used[k]], out[:, used[(k + 1) % len(used)]], ep.control_dt)
-                  for k in range(len(used))] if len(used) > 1 else []
-        rows.append({"case": label, "config": config, "frequency_hz": freq, "paper_frequency_hz": PAPER[label][0],
-                     "phase_rad": phases[:1] if len(used) == 2 else phases, "paper_phase_rad": PAPER[label][1],
-                     "speed_cm_s": analysis.speed_cm_s(traj.com, ep.seconds)})
+        phases = (
+            [
+                analysis.phase_difference(out[:, used[k]], out[:, used[(k + 1) % len(used)]], ep.control_dt)
+                for k in range(len(used))
+            ]
+            if len(used) > 1
+            else []
+        )
+        rows.append(
+            {
+                "case": label,
+                "config": config,
+                "frequency_hz": freq,
+                "paper_frequency_hz": PAPER[label][0],
+                "phase_rad": phases[:1] if len(used) == 2 else phases,
+                "paper_phase_rad": PAPER[label][1],
+                "speed_cm_s": analysis.speed_cm_s(traj.com, ep.seconds),
+            }
+        )
         trajs[label] = (traj, used)
     return rows, trajs
 
@@ -88,15 +111,20 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     rows, trajs = run(args.seconds, args.seed, args.set)
     figure(out / "fig5_basic_cpg.png", trajs)
-    (out / "basic_cpg.json").write_text(json.dumps({"seconds": args.seconds, "seed": args.seed, "settings": args.set,
-                                                    "rows": rows}, indent=1))
-    lines = ["| case | frequency (Hz) | paper (Hz) | phase differences (rad) | paper (rad) | speed (cm/s) |",
-             "|---|---|---|---|---|---|"]
+    (out / "basic_cpg.json").write_text(
+        json.dumps({"seconds": args.seconds, "seed": args.seed, "settings": args.set, "rows": rows}, indent=1)
+    )
+    lines = [
+        "| case | frequency (Hz) | paper (Hz) | phase differences (rad) | paper (rad) | speed (cm/s) |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in rows:
         ph = ", ".join(f"{p:.2f}" for p in r["phase_rad"]) or "-"
         pp = "-" if r["paper_phase_rad"] is None else f"{r['paper_phase_rad']:.2f}"
-        lines.append(f"| {r['case']} | {r['frequency_hz']:.2f} | {r['paper_frequency_hz']:.2f} | {ph} | {pp} | "
-                     f"{r['speed_cm_s']:.2f} |")
+        lines.append(
+            f"| {r['case']} | {r['frequency_hz']:.2f} | {r['paper_frequency_hz']:.2f} | {ph} | {pp} | "
+            f"{r['speed_cm_s']:.2f} |"
+        )
     (out / "basic_cpg.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

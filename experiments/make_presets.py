@@ -11,7 +11,6 @@ import json
 from pathlib import Path
 
 import mujoco
-import numpy as np
 
 from mtran_jax import mjcf, morphology
 
@@ -39,7 +38,7 @@ def hang_legs(name, modules, legs, body_bends=()):
     best = None
     for signs in itertools.product((1, -1), repeat=len(legs)):
         mods = json.loads(json.dumps(modules))
-        for (mi, j, deg), s in zip(legs, signs):
+        for (mi, j, deg), s in zip(legs, signs, strict=True):
             mods[mi]["posture"][j] = s * deg
         for mi, j, deg, leg in body_bends:
             k = [x[0] for x in legs].index(leg)
@@ -98,27 +97,51 @@ QUAD_NOTES = (
 
 def main():
     OUT.mkdir(exist_ok=True)
-    write("single", "One module lying flat (tests, Fig. 5 stand-alone CPG).",
-          "Test structure.", [mod("m0", (0, 0, 0), (1, 0, 0), "y")])
-    write("two_module", "Two modules in a line, as in the paper's Fig. 5 (Case III).",
-          "Sourced: Fig. 5 shows two modules end to end. Guessed: both flat, axes parallel and transverse.",
-          [mod("m0", (0, 0, 0), (1, 0, 0), "y"), mod("m1", (2, 0, 0), (3, 0, 0), "y")])
-    write("thread", "(e) Thread: four modules end to end, flat (caterpillar motion).",
-          "Sourced: caterpillar-like motion, 1.23 Hz, 7.9 cm/s. Guessed: 4 modules, flat, axes transverse.",
-          [mod(f"m{i}", (2 * i, 0, 0), (2 * i + 1, 0, 0), "y") for i in range(4)])
-    write("four_legged", "(a) Four-legged walker: 9 modules, 18 CPGs, legs down.", QUAD_NOTES,
-          quadruped(True), QUAD_MIRROR)
-    write("h_shaped", "(b) H-shaped: the connections of (a), flat posture (wave-like motion).",
-          QUAD_NOTES, quadruped(False), QUAD_MIRROR)
+    write(
+        "single",
+        "One module lying flat (tests, Fig. 5 stand-alone CPG).",
+        "Test structure.",
+        [mod("m0", (0, 0, 0), (1, 0, 0), "y")],
+    )
+    write(
+        "two_module",
+        "Two modules in a line, as in the paper's Fig. 5 (Case III).",
+        "Sourced: Fig. 5 shows two modules end to end. Guessed: both flat, axes parallel and transverse.",
+        [mod("m0", (0, 0, 0), (1, 0, 0), "y"), mod("m1", (2, 0, 0), (3, 0, 0), "y")],
+    )
+    write(
+        "thread",
+        "(e) Thread: four modules end to end, flat (caterpillar motion).",
+        "Sourced: caterpillar-like motion, 1.23 Hz, 7.9 cm/s. Guessed: 4 modules, flat, axes transverse.",
+        [mod(f"m{i}", (2 * i, 0, 0), (2 * i + 1, 0, 0), "y") for i in range(4)],
+    )
+    write(
+        "four_legged",
+        "(a) Four-legged walker: 9 modules, 18 CPGs, legs down.",
+        QUAD_NOTES,
+        quadruped(True),
+        QUAD_MIRROR,
+    )
+    write(
+        "h_shaped",
+        "(b) H-shaped: the connections of (a), flat posture (wave-like motion).",
+        QUAD_NOTES,
+        quadruped(False),
+        QUAD_MIRROR,
+    )
     six = quadruped(True, body_bend=0)  # six legs splay 15 deg: the body joints carry less
     # middle legs on the outer side faces of the rear body modules (x=3 left, x=2 right)
     six.append(mod("LML", (3, -1, 0), (3, -2, 0), "x"))
     six.append(mod("RML", (2, 4, 0), (2, 5, 0), "x"))
     six = hang_legs("six_legged", six, [(9, 0, 75), (10, 0, 75)])
-    write("six_legged", "(c) Six-legged: the four-legged structure plus two middle legs (11 modules).",
-          "Sourced: six short legs, the slowest cycle (1.06 Hz), 19 cm/s. Guessed: (a) plus one "
-          "module hanging from the outer side face of each rear body module; legs turned 75 deg and "
-          "splayed 15 deg (no body bend), so that no motor is loaded past its 1.9 N m at rest.", six)
+    write(
+        "six_legged",
+        "(c) Six-legged: the four-legged structure plus two middle legs (11 modules).",
+        "Sourced: six short legs, the slowest cycle (1.06 Hz), 19 cm/s. Guessed: (a) plus one "
+        "module hanging from the outer side face of each rear body module; legs turned 75 deg and "
+        "splayed 15 deg (no body bend), so that no motor is loaded past its 1.9 N m at rest.",
+        six,
+    )
     ring = [(0, 0), (1, 0), (2, 0), (3, 0), (3, 1), (3, 2), (3, 3), (2, 3), (1, 3), (0, 3), (0, 2), (0, 1)]
     corner = {(0, 0): 90, (3, 0): -90, (3, 3): 90, (0, 3): -90}
     wheel = []
@@ -126,18 +149,31 @@ def main():
         (ax, az), (px, pz) = ring[2 * i], ring[2 * i + 1]
         lat = (corner.get((ax, az), 0), corner.get((px, pz), 0))
         wheel.append(mod(f"m{i}", (ax, 0, az), (px, 0, pz), "y", lat, (30, -30)))
-    write("wheel", "(d) Wheel: a closed loop of 6 modules standing upright, a regular 12-gon.",
-          "Sourced: a closed loop that rolls, best fitness, 1.27 Hz, 49.3 cm/s. Guessed: 6 modules "
-          "end to end; lattice layout the perimeter of a 4x4 square (corners at 90 deg); posture "
-          "the regular 12-gon, every joint 30 deg.", wheel)
+    write(
+        "wheel",
+        "(d) Wheel: a closed loop of 6 modules standing upright, a regular 12-gon.",
+        "Sourced: a closed loop that rolls, best fitness, 1.27 Hz, 49.3 cm/s. Guessed: 6 modules "
+        "end to end; lattice layout the perimeter of a 4x4 square (corners at 90 deg); posture "
+        "the regular 12-gon, every joint 30 deg.",
+        wheel,
+    )
     # legs hang straight down from the four axis-normal side faces of the centre blocks;
     # a leg's axis is parallel to the centre's, so it swings fore and aft
-    spider = [mod("C", (0, 0, 0), (1, 0, 0), "y"),
-              mod("L0", (0, 1, -1), (0, 1, 0), "y"), mod("L1", (0, -1, -1), (0, -1, 0), "y"),
-              mod("L2", (1, 1, 0), (1, 1, -1), "y"), mod("L3", (1, -1, 0), (1, -1, -1), "y")]
-    write("four_legged_b", "(f) Another four-legged: a centre module with four one-module legs (5 modules).",
-          "Sourced: another four-legged configuration, 1.21 Hz, 6.7 cm/s. Guessed: one centre module, "
-          "a one-module leg hanging straight down from each axis-normal side face of its blocks, axes parallel to the centre's (legs swing fore and aft).", spider)
+    spider = [
+        mod("C", (0, 0, 0), (1, 0, 0), "y"),
+        mod("L0", (0, 1, -1), (0, 1, 0), "y"),
+        mod("L1", (0, -1, -1), (0, -1, 0), "y"),
+        mod("L2", (1, 1, 0), (1, 1, -1), "y"),
+        mod("L3", (1, -1, 0), (1, -1, -1), "y"),
+    ]
+    write(
+        "four_legged_b",
+        "(f) Another four-legged: a centre module with four one-module legs (5 modules).",
+        "Sourced: another four-legged configuration, 1.21 Hz, 6.7 cm/s. Guessed: one centre module, "
+        "a one-module leg hanging straight down from each axis-normal side face of its blocks, "
+        "axes parallel to the centre's (legs swing fore and aft).",
+        spider,
+    )
 
 
 if __name__ == "__main__":

@@ -7,7 +7,14 @@ from .morphology import Morphology, load, preset_names
 from .runner import Result, evolve
 
 __all__ = [
-    "ConfigurationError", "Morphology", "MtranError", "Result", "build_model", "build_xml", "evolve", "load",
+    "ConfigurationError",
+    "Morphology",
+    "MtranError",
+    "Result",
+    "build_model",
+    "build_xml",
+    "evolve",
+    "load",
     "preset_names",
 ]
 __version__ = "0.1.0"

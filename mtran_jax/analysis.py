@@ -53,7 +53,9 @@ def read_playback(path: str | Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
     return data[:, 0], data[:, 1:], names
 
 
-def plot_fitness(path: str | Path, histories: list[list[dict]], labels: list[str] | None = None, title: str = "") -> Path:
+def plot_fitness(
+    path: str | Path, histories: list[list[dict]], labels: list[str] | None = None, title: str = ""
+) -> Path:
     """Best and mean fitness versus generation (like Fig. 8)."""
     import matplotlib
 

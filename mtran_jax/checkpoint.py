@@ -51,7 +51,9 @@ class Checkpoints:
                     raise ValueError("no run metadata")
                 return step, jax.tree.map(np.asarray, r.state), r.meta, warnings
             except Exception as e:  # a damaged checkpoint: report it and use the one before
-                warnings.append(f"checkpoint {step} in {self.dir} is damaged ({type(e).__name__}); using an earlier one")
+                warnings.append(
+                    f"checkpoint {step} in {self.dir} is damaged ({type(e).__name__}); using an earlier one"
+                )
         raise MtranError(f"{self.dir}: no readable checkpoint" + (f" ({warnings[-1]})" if warnings else ""))
 
     def wait(self) -> None:

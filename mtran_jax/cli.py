@@ -42,8 +42,13 @@ def _settings(args):
     pairs = {}
     if getattr(args, "paper", False):
         pairs.update(PAPER)
-    for key, opt in (("ga.population", "population"), ("ga.generations", "generations"),
-                     ("run.seed", "seed"), ("episode.seconds", "seconds"), ("physics.terrain", "terrain")):
+    for key, opt in (
+        ("ga.population", "population"),
+        ("ga.generations", "generations"),
+        ("run.seed", "seed"),
+        ("episode.seconds", "seconds"),
+        ("physics.terrain", "terrain"),
+    ):
         v = getattr(args, opt, None)
         if v is not None:
             pairs[key] = v
@@ -86,7 +91,7 @@ def _summary(morph, m) -> str:
         f"  modules {len(morph.modules)}, CPGs {morph.num}, mass {sum(m.body_mass):.2f} kg, "
         f"connections {len(morph.connections)}, closed loops {loops}",
         f"  connections: {conns or 'none'}",
-        f"  posture (deg): " + ", ".join(f"{mm.name} {mm.posture[0]:g}/{mm.posture[1]:g}" for mm in morph.modules),
+        "  posture (deg): " + ", ".join(f"{mm.name} {mm.posture[0]:g}/{mm.posture[1]:g}" for mm in morph.modules),
     ]
     d = mjcf.init_data(m)
     lines.append(f"  centre of mass at rest: {d.subtree_com[1].round(3).tolist()} m")
@@ -155,8 +160,15 @@ def cmd_simulate(args) -> int:
     doc["speed_cm_s"] = analysis.speed_cm_s(traj.com, ep.seconds)
     (out / "metrics.json").write_text(json.dumps(doc, indent=1))
     names = morph.joint_names()
-    header = ["time_s", *[f"{n}_angle" for n in names], *[f"{n}_output" for n in names],
-              *[f"{n}_torque" for n in names], "com_x", "com_y", "com_z"]
+    header = [
+        "time_s",
+        *[f"{n}_angle" for n in names],
+        *[f"{n}_output" for n in names],
+        *[f"{n}_torque" for n in names],
+        "com_x",
+        "com_y",
+        "com_z",
+    ]
     rows = np.column_stack([traj.time, traj.angles, traj.output, traj.torque, traj.com[1:]])
     np.savetxt(out / "trajectory.csv", rows, delimiter=",", header=",".join(header), comments="", fmt="%.6g")
     analysis.plot_trajectory(out / "trajectory.png", traj, names, f"{morph.name}")
@@ -175,8 +187,15 @@ def cmd_evolve(args) -> int:
         cfg = None
         if args.set or args.settings or args.population or args.seed is not None or args.paper:
             cfg = _settings(args)
-        res = evolve.evolve(resume=args.resume, cfg=cfg, generations=args.generations, progress=not args.quiet,
-                            backend=args.backend, optimizer=args.optimizer, log=lambda s: print(s, file=sys.stderr))
+        res = evolve.evolve(
+            resume=args.resume,
+            cfg=cfg,
+            generations=args.generations,
+            progress=not args.quiet,
+            backend=args.backend,
+            optimizer=args.optimizer,
+            log=lambda s: print(s, file=sys.stderr),
+        )
     else:
         default = args.config is None
         config = DEFAULT_JOB["config"] if default else args.config
@@ -185,9 +204,12 @@ def cmd_evolve(args) -> int:
                 args.population = DEFAULT_JOB["ga.population"]
             if args.generations is None and not args.paper:
                 args.generations = DEFAULT_JOB["ga.generations"]
-            print(f"mtran evolve: the embedded default: {config}, population {args.population or 150}, "
-                  f"{args.generations or 150} generations of 15 s episodes (about 5 minutes on a 2-core CPU); "
-                  "--paper for Table I in full", file=sys.stderr)
+            print(
+                f"mtran evolve: the embedded default: {config}, population {args.population or 150}, "
+                f"{args.generations or 150} generations of 15 s episodes (about 5 minutes on a 2-core CPU); "
+                "--paper for Table I in full",
+                file=sys.stderr,
+            )
         cfg = _settings(args)
         from .morphology import load
 
@@ -195,8 +217,17 @@ def cmd_evolve(args) -> int:
         out = args.out or f"runs/{Path(str(config)).stem}"
         seeds = _seeds(args.seeds) if args.seeds else None
         backend = evolve.pick_backend(args.backend or cfg["run"]["backend"])
-        res = evolve.evolve(config, out, cfg, seeds=seeds, backend=backend, optimizer=args.optimizer, force=args.force,
-                            progress=not args.quiet, log=lambda s: print(s, file=sys.stderr))
+        res = evolve.evolve(
+            config,
+            out,
+            cfg,
+            seeds=seeds,
+            backend=backend,
+            optimizer=args.optimizer,
+            force=args.force,
+            progress=not args.quiet,
+            log=lambda s: print(s, file=sys.stderr),
+        )
     for b in res.best:
         print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))
     return 0

@@ -57,7 +57,9 @@ def from_json(d: dict, num: int) -> Genome:
     except (KeyError, TypeError, ValueError) as e:
         raise MtranError(f"genome: expected 'weights' and 'init' arrays ({e})") from None
     if w.shape != (num, num) or i.shape != (num, 4):
-        raise MtranError(f"genome: shapes {w.shape} and {i.shape} do not fit {num} CPGs (need ({num}, {num}) and ({num}, 4))")
+        raise MtranError(
+            f"genome: shapes {w.shape} and {i.shape} do not fit {num} CPGs (need ({num}, {num}) and ({num}, 4))"
+        )
     if not np.isin(w, (-1, 0, 1)).all():
         raise MtranError("genome: weights must be -1, 0 or 1")
     return Genome(jnp.asarray(w), jnp.asarray(i))

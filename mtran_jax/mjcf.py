@@ -136,7 +136,10 @@ class _Writer:
         if self.phy["collision"] == "mesh":
             L.append(f'{indent}<geom name="{self.name(node)}" class="block" type="mesh" mesh="block" rgba="{rgba}"/>')
         else:
-            L.append(f'{indent}<geom name="{self.name(node)}" class="block" type="box" size="{_fmt([h] * 3)}" rgba="{rgba}" group="3"/>')
+            L.append(
+                f'{indent}<geom name="{self.name(node)}" class="block" type="box" size="{_fmt([h] * 3)}" '
+                f'rgba="{rgba}" group="3"/>'
+            )
             L.append(f'{indent}<geom class="visual" type="mesh" mesh="block" rgba="{rgba}"/>')
 
     def body(self, node: int, parent_pose, indent: str, via: str | None, from_node: int | None) -> None:
@@ -179,7 +182,10 @@ class _Writer:
         sx, sy, sz = p, 0.4 * p, 0.24 * p  # the link as a solid box between the axes
         inert = [mass * (sy**2 + sz**2) / 12, mass * (sx**2 + sz**2) / 12, mass * (sx**2 + sy**2) / 12]
         L.append(f'{ind}<inertial pos="0 0 0" mass="{mass:.6g}" diaginertia="{_fmt(inert)}"/>')
-        L.append(f'{ind}<geom class="visual" type="box" size="{_fmt([0.5 * p, 0.2 * p, 0.12 * p])}" rgba="0.15 0.15 0.15 1"/>')
+        L.append(
+            f'{ind}<geom class="visual" type="box" size="{_fmt([0.5 * p, 0.2 * p, 0.12 * p])}" '
+            'rgba="0.15 0.15 0.15 1"/>'
+        )
         self.visited.add(-1 - m)
         self.body(other, lpose, ind, "module", node)
         L.append(f"{indent}</body>")
@@ -237,7 +243,9 @@ def build_xml(
         f'biasprm="0 0 {-ts / w0:.9g}" ctrllimited="true" ctrlrange="{-lim:.6g} {lim:.6g}"/>'
         for jn in morph.joint_names()
     ]
-    excludes = [f'    <exclude body1="{w.name(2 * m)}" body2="{w.name(2 * m + 1)}"/>' for m in range(len(morph.modules))]
+    excludes = [
+        f'    <exclude body1="{w.name(2 * m)}" body2="{w.name(2 * m + 1)}"/>' for m in range(len(morph.modules))
+    ]
     equality = []
     for a, p in w.closures:
         equality.append(f'    <weld name="loop_{w.name(a)}_{w.name(p)}" body1="{w.name(a)}" body2="{w.name(p)}"/>')
@@ -253,7 +261,7 @@ def build_xml(
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{phy["timestep"]:.6g}" integrator="{integ}" solver="{solver}" '
         f'iterations="{phy["iterations"]}" ls_iterations="{phy["ls_iterations"]}" cone="pyramidal"/>',
-        "  <visual><global offwidth=\"640\" offheight=\"480\"/></visual>",
+        '  <visual><global offwidth="640" offheight="480"/></visual>',
         "  <default>",
         f'    <geom contype="{robot_mask[0]}" conaffinity="{robot_mask[1]}" condim="3" friction="1 0.005 0.0001"/>',
         '    <default class="block"><geom group="1"/></default>',
@@ -262,7 +270,8 @@ def build_xml(
         "  </default>",
         "  <asset>",
         f'    <mesh name="block" vertex="{_fmt(verts)}"/>',
-        '    <texture name="grid" type="2d" builtin="checker" rgb1=".85 .85 .82" rgb2=".75 .75 .72" width="300" height="300"/>',
+        '    <texture name="grid" type="2d" builtin="checker" rgb1=".85 .85 .82" rgb2=".75 .75 .72" '
+        'width="300" height="300"/>',
         '    <material name="grid" texture="grid" texrepeat="8 8" reflectance="0"/>',
         "  </asset>",
         "  <worldbody>",

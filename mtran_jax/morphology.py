@@ -29,9 +29,15 @@ from .errors import ConfigurationError
 _TOP_KEYS = {"name", "description", "modules", "connections", "notes", "mirror"}
 _MODULE_KEYS = {"name", "active", "passive", "axis", "lattice_angles", "posture"}
 _AXES = {
-    "x": (1, 0, 0), "+x": (1, 0, 0), "-x": (-1, 0, 0),
-    "y": (0, 1, 0), "+y": (0, 1, 0), "-y": (0, -1, 0),
-    "z": (0, 0, 1), "+z": (0, 0, 1), "-z": (0, 0, -1),
+    "x": (1, 0, 0),
+    "+x": (1, 0, 0),
+    "-x": (-1, 0, 0),
+    "y": (0, 1, 0),
+    "+y": (0, 1, 0),
+    "-y": (0, -1, 0),
+    "z": (0, 0, 1),
+    "+z": (0, 0, 1),
+    "-z": (0, 0, -1),
 }
 
 

@@ -58,8 +58,25 @@ def video(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, fps: int = 30, 
     imgs = frames(m, qpos, width, height)
     path = Path(path)
     if shutil.which("ffmpeg") and path.suffix == ".mp4":
-        cmd = ["ffmpeg", "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24",
-               "-s", f"{width}x{height}", "-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p", str(path)]
+        cmd = [
+            "ffmpeg",
+            "-y",
+            "-loglevel",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{width}x{height}",
+            "-r",
+            str(fps),
+            "-i",
+            "-",
+            "-pix_fmt",
+            "yuv420p",
+            str(path),
+        ]
         subprocess.run(cmd, input=np.stack(imgs).tobytes(), check=True)
         return path
     path = path.with_suffix(".gif")

@@ -68,7 +68,7 @@ def make_evaluator(mjm: mujoco.MjModel, ep: E.Episode):
     @jax.jit
     def evaluate(genomes: Genome) -> Metrics:
         lead = genomes.weights.shape[:-2]
-        flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(lead):]), genomes)
+        flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(lead) :]), genomes)
         out = batched(flat)
         return jax.tree.map(lambda x: x.reshape(lead + x.shape[1:]), out)
 

@@ -52,8 +52,13 @@ def versions() -> dict:
 
     from . import __version__
 
-    return {"mtran_jax": __version__, "jax": jax.__version__, "mujoco": mujoco.__version__,
-            "optax": optax.__version__, "orbax": getattr(ocp, "__version__", "?")}
+    return {
+        "mtran_jax": __version__,
+        "jax": jax.__version__,
+        "mujoco": mujoco.__version__,
+        "optax": optax.__version__,
+        "orbax": getattr(ocp, "__version__", "?"),
+    }
 
 
 def pick_backend(name: str) -> str:
@@ -83,9 +88,18 @@ def _generation_metrics(m: fitness.Metrics) -> dict:
     std = jnp.sqrt(jnp.sum(jnp.where(valid, (f - mean[:, None]) ** 2, 0.0), axis=1) / jnp.maximum(nvalid, 1))
     i = jnp.argmax(f, axis=1)
     pick = lambda x: jnp.take_along_axis(x, i[:, None], axis=1)[:, 0]  # noqa: E731
-    return {"best": pick(f), "mean": mean, "std": std, "length": pick(m.length), "width": pick(m.width),
-            "loss": pick(m.loss), "frequency": pick(m.frequency), "speed": pick(m.speed), "valid": nvalid,
-            "index": i}
+    return {
+        "best": pick(f),
+        "mean": mean,
+        "std": std,
+        "length": pick(m.length),
+        "width": pick(m.width),
+        "loss": pick(m.loss),
+        "frequency": pick(m.frequency),
+        "speed": pick(m.speed),
+        "valid": nvalid,
+        "index": i,
+    }
 
 
 def make_step(opt: optimizers.Optimizer, evaluate, backend: str):
@@ -96,7 +110,9 @@ def make_step(opt: optimizers.Optimizer, evaluate, backend: str):
     def after(state: RunState, pop: Genome, m: fitness.Metrics):
         new_opt = tell(state.opt, pop, m.fitness)
         gm = _generation_metrics(m)
-        champ = jax.tree.map(lambda x: jnp.take_along_axis(x, gm["index"].reshape((-1, 1) + (1,) * (x.ndim - 2)), 1)[:, 0], pop)
+        champ = jax.tree.map(
+            lambda x: jnp.take_along_axis(x, gm["index"].reshape((-1, 1) + (1,) * (x.ndim - 2)), 1)[:, 0], pop
+        )
         better = gm["best"] > state.best_fitness
         keep = lambda new, old, c: jnp.where(c.reshape((-1,) + (1,) * (new.ndim - 1)), new, old)  # noqa: E731
         best = jax.tree.map(lambda n, o: keep(n, o, better & state.active), champ, state.best)
@@ -141,8 +157,14 @@ def _stopped(history: list[dict], cfg) -> bool:
 
 
 def _frozen(config_data: dict, cfg, seeds, backend, optimizer) -> dict:
-    return {"configuration": config_data, "settings": cfg, "seeds": list(seeds), "backend": backend,
-            "optimizer": optimizer, "versions": versions()}
+    return {
+        "configuration": config_data,
+        "settings": cfg,
+        "seeds": list(seeds),
+        "backend": backend,
+        "optimizer": optimizer,
+        "versions": versions(),
+    }
 
 
 def _differences(old: dict, new: dict) -> list[str]:
@@ -222,8 +244,13 @@ def evolve(
         cfg_new = S.override(base, {}) if cfg is None else cfg
         if generations is not None:
             cfg_new = S.override(cfg_new, {"ga.generations": generations})
-        new = _frozen(frozen["configuration"], cfg_new, seeds or frozen["seeds"], backend or frozen["backend"],
-                      optimizer or frozen["optimizer"])
+        new = _frozen(
+            frozen["configuration"],
+            cfg_new,
+            seeds or frozen["seeds"],
+            backend or frozen["backend"],
+            optimizer or frozen["optimizer"],
+        )
         diffs = _differences(frozen, new)
         if diffs:
             raise MtranError(f"--resume {out}: the run was made with other values of {', '.join(diffs)}")
@@ -254,7 +281,9 @@ def evolve(
     if out is not None:
         frozen = _frozen(config_data, cfg, seeds, backend, optimizer)
         (out / "config.json").write_text(json.dumps(frozen, indent=1))
-        ckpt = checkpoint.Checkpoints(out / "checkpoints", cfg["run"]["checkpoint_every"], cfg["run"]["keep_checkpoints"])
+        ckpt = checkpoint.Checkpoints(
+            out / "checkpoints", cfg["run"]["checkpoint_every"], cfg["run"]["keep_checkpoints"]
+        )
         if resume is not None and ckpt.steps():
             gen, restored, meta, warnings = ckpt.restore(state)
             for w in warnings:
@@ -290,7 +319,9 @@ def evolve(
             if out is not None:
                 _write_metrics(out, seeds, history)
                 ckpt.save(gen, state, {"generation": gen, "history": history, "active": active.tolist()})
-            bar.update(gen, max(h[-1]["best"] for h in history if h), float(np.mean([h[-1]["mean"] for h in history if h])))
+            bar.update(
+                gen, max(h[-1]["best"] for h in history if h), float(np.mean([h[-1]["mean"] for h in history if h]))
+            )
     finally:
         bar.close()
         if ckpt is not None:
@@ -316,4 +347,3 @@ def _write_metrics(out: Path, seeds, history) -> None:
         folder.mkdir(exist_ok=True)
         text = "".join(json.dumps(h) + "\n" for h in history[r])
         (folder / "metrics.jsonl").write_text(text)
-

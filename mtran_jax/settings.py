@@ -135,8 +135,7 @@ def validate(tree: Settings) -> None:
             raise MtranError(f"setting {key}: {why}")
     if ga["population"] - survivors(tree) < 1:
         raise MtranError(
-            f"setting ga.population: {ga['population']} leaves no place for children "
-            f"with ga.s_rate={ga['s_rate']}"
+            f"setting ga.population: {ga['population']} leaves no place for children with ga.s_rate={ga['s_rate']}"
         )
     steps = tree["episode"]["control_dt"] / tree["physics"]["timestep"]
     if abs(steps - round(steps)) > 1e-6:

@@ -5,7 +5,8 @@ optional playback mode drives the joints with a position servo through the same 
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+from collections.abc import Callable
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -84,7 +85,7 @@ def run(
         feed = np.asarray(genome.weights, np.float64) @ np.asarray(carry.cpg[:, 0], np.float64)
         rec["coupling"][t] = np.asarray(C.coupling(jnp.asarray(feed), num))
         rec["output"][t] = np.asarray(out)
-        for k in range(ep.n_sub):
+        for _ in range(ep.n_sub):
             if playback is not None:
                 d.ctrl[:] = law(playback[min(t, len(playback) - 1)], d.qpos[ep.qadr], d.qvel[ep.dadr])
             else:
@@ -108,6 +109,15 @@ def run(
         carry = carry._replace(prev_out=jnp.asarray(dev[-1]))
     carry = carry._replace(loss=jnp.float32(loss), valid=jnp.bool_(valid))
     metrics = E.finish(ep, jnp.asarray(com[:, :2], jnp.float32), carry)
-    traj = Trajectory(np.arange(1, T + 1) * ep.control_dt, qpos, rec["angles"], rec["velocity"], rec["output"],
-                      rec["coupling"], com, rec["torque"], force)
+    traj = Trajectory(
+        np.arange(1, T + 1) * ep.control_dt,
+        qpos,
+        rec["angles"],
+        rec["velocity"],
+        rec["output"],
+        rec["coupling"],
+        com,
+        rec["torque"],
+        force,
+    )
     return jax.tree.map(np.asarray, metrics), traj

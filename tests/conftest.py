@@ -2,9 +2,10 @@
 
 import os
 
-import mtran_jax  # noqa: F401  (process defaults before jax loads)
 import jax
 import pytest
+
+import mtran_jax  # noqa: F401  (process defaults before jax loads)
 
 # compiled programs are cached on disk between test runs
 jax.config.update("jax_compilation_cache_dir", os.path.join(os.path.dirname(__file__), "..", ".jax_cache"))

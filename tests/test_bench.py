@@ -10,7 +10,9 @@ def test_benchmark_runs_end_to_end_at_a_tiny_size(tmp_path):
     import throughput
 
     out = tmp_path / "b.json"
-    throughput.main(["--configs", "two_module", "--pops", "4", "--seconds", "0.15", "--repeats", "1", "--out", str(out)])
+    throughput.main(
+        ["--configs", "two_module", "--pops", "4", "--seconds", "0.15", "--repeats", "1", "--out", str(out)]
+    )
     d = json.loads(out.read_text())
     assert {"cpu", "cores", "device", "jax", "mujoco"} <= set(d["host"])
     row = d["rows"][0]

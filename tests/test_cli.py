@@ -63,8 +63,23 @@ def test_simulate_writes_metrics_trajectory_plot_video(tmp_path):
 
 def test_evolve_then_resume_from_the_command_line(tmp_path):
     out = tmp_path / "run"
-    args = ["evolve", "two_module", "--population", "6", "--generations", "2", "--seconds", "0.45",
-            "--backend", "cpu", "--out", str(out), "--quiet", "--set", "ga.stop_tolerance=0"]
+    args = [
+        "evolve",
+        "two_module",
+        "--population",
+        "6",
+        "--generations",
+        "2",
+        "--seconds",
+        "0.45",
+        "--backend",
+        "cpu",
+        "--out",
+        str(out),
+        "--quiet",
+        "--set",
+        "ga.stop_tolerance=0",
+    ]
     assert cli.main(args) == 0
     rc, _, err = mtran("evolve", "two_module", "--out", str(out), "--backend", "cpu")
     assert rc == 2 and "--resume" in err

@@ -71,7 +71,9 @@ def test_jit_equals_eager_and_vmap_equals_loop():
 def free_run(W, seed, steps=2000):
     r = np.random.default_rng(seed)
     n = W.shape[0]
-    x = jnp.asarray(np.stack([r.uniform(-8, 8, n), r.uniform(0, 3, n), r.uniform(-8, 8, n), r.uniform(0, 3, n)], 1), jnp.float32)
+    x = jnp.asarray(
+        np.stack([r.uniform(-8, 8, n), r.uniform(0, 3, n), r.uniform(-8, 8, n), r.uniform(0, 3, n)], 1), jnp.float32
+    )
     step = jax.jit(lambda s: cpg.rk4_step(P, s, jnp.asarray(W, jnp.float32), jnp.zeros(n), 0.015))
     outs = []
     for _ in range(steps):

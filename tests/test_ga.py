@@ -83,7 +83,10 @@ def test_mutation_rate_holds_and_the_best_is_never_mutated():
 
 def sphere_fitness(pop: Genome, target: Genome):
     """A cheap synthetic problem: match a target network and initial states."""
-    return -jnp.sum((pop.weights != target.weights), axis=(1, 2)) - jnp.sum((pop.init - target.init) ** 2, axis=(1, 2)) / 16
+    return (
+        -jnp.sum((pop.weights != target.weights), axis=(1, 2))
+        - jnp.sum((pop.init - target.init) ** 2, axis=(1, 2)) / 16
+    )
 
 
 @pytest.mark.parametrize("name", ["ga", "es"])

@@ -20,8 +20,9 @@ def test_every_named_preset_exists_with_its_size():
 @pytest.mark.parametrize("name", PRESETS)
 @pytest.mark.parametrize("module_collision", [False, True])
 def test_preset_builds_for_mujoco_and_mjx(name, module_collision):
-    from mtran_jax import rollout  # noqa: F401  (quiet mjx import)
     from mujoco import mjx
+
+    from mtran_jax import rollout  # noqa: F401  (quiet mjx import)
 
     cfg = settings.override(settings.defaults(), {"physics.module_collision": module_collision})
     morph = morphology.load(name)
@@ -54,10 +55,12 @@ def test_wheel_loop_closes_and_rolls_when_pushed():
     morph = morphology.load("wheel")
     m = mjcf.build_model(morph, cfg)
     d = mjcf.init_data(m)
-    (name, dp, da), = mjcf.loop_residuals(m, d)
+    ((name, dp, da),) = mjcf.loop_residuals(m, d)
     assert dp < 1e-4 and da < 1e-4  # far inside the 1 mm, 1 deg tolerance
     ep = episode.make_episode(m, morph, cfg)
-    top = int(np.argmax([d.xpos[m.body(f"{mm.name}_{k}").id][2] for mm in morph.modules for k in ("active", "passive")]))
+    top = int(
+        np.argmax([d.xpos[m.body(f"{mm.name}_{k}").id][2] for mm in morph.modules for k in ("active", "passive")])
+    )
     body = m.body(f"{morph.modules[top // 2].name}_{'active' if top % 2 == 0 else 'passive'}").id
 
     def push(t, data):
@@ -92,8 +95,16 @@ INVALID = [
     ("lattice angle", _one(lattice_angles=[45, 0]), "lattice_angles[0]: 45 is not one of -90, 0, 90"),
     ("posture range", _one(posture=[0, 95]), "posture[1]: 95 deg is outside"),
     ("passive-passive", _two(active=[3, 0, 0], passive=[2, 0, 0]), None),
-    ("active-active", {"modules": [{"name": "a", "active": [1, 0, 0], "passive": [0, 0, 0], "axis": "y"},
-                                     {"name": "b", "active": [2, 0, 0], "passive": [3, 0, 0], "axis": "y"}]}, None),
+    (
+        "active-active",
+        {
+            "modules": [
+                {"name": "a", "active": [1, 0, 0], "passive": [0, 0, 0], "axis": "y"},
+                {"name": "b", "active": [2, 0, 0], "passive": [3, 0, 0], "axis": "y"},
+            ]
+        },
+        None,
+    ),
     ("falls apart", _two(active=[5, 0, 0], passive=[6, 0, 0]), "structure falls apart: m1"),
     ("bad axis", _one(axis="w"), "axis: 'w' is not one of"),
     ("bad stated connection", {**_two(), "connections": [{"active": "m1", "passive": "m1"}]}, "no facing connection"),
@@ -129,8 +140,16 @@ def test_posture_that_breaks_a_loop_is_refused():
         mjcf.build_model(morph)
 
 
-EXPECTED_CONNECTIONS = {"single": 0, "two_module": 1, "thread": 3, "four_legged": 8, "h_shaped": 8,
-                        "six_legged": 10, "wheel": 6, "four_legged_b": 4}
+EXPECTED_CONNECTIONS = {
+    "single": 0,
+    "two_module": 1,
+    "thread": 3,
+    "four_legged": 8,
+    "h_shaped": 8,
+    "six_legged": 10,
+    "wheel": 6,
+    "four_legged_b": 4,
+}
 
 
 @pytest.mark.parametrize("name", PRESETS)

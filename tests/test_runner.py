@@ -29,7 +29,9 @@ def test_tiny_evolution_raises_the_best_fitness(backend, tmp_path):
     assert best[-1] > best[0]
     assert np.all(np.diff(best) >= -1e-4)  # elitism
     lines = (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()
-    assert len(lines) == len(best) and {"best", "mean", "std", "length", "width", "loss", "valid", "seconds"} <= set(json.loads(lines[0]))
+    assert len(lines) == len(best) and {"best", "mean", "std", "length", "width", "loss", "valid", "seconds"} <= set(
+        json.loads(lines[0])
+    )
 
 
 def test_resume_equals_uninterrupted_bit_for_bit(tmp_path):
@@ -79,17 +81,26 @@ def test_sigkill_then_resume(tmp_path):
         time.sleep(0.2)
     p.send_signal(signal.SIGKILL)
     p.wait()
-    r = evolve(resume=out, generations=int(max(int(d.name) for d in (out / "checkpoints").iterdir() if d.name.isdigit())) + 2,
-               outputs=False)
+    r = evolve(
+        resume=out,
+        generations=int(max(int(d.name) for d in (out / "checkpoints").iterdir() if d.name.isdigit())) + 2,
+        outputs=False,
+    )
     gens = [h["generation"] for h in r.history[0]]
     assert gens == list(range(1, len(gens) + 1))
 
 
 def test_two_seed_batch_equals_single_runs_on_cpu(tmp_path):
-    both = evolve("two_module", tmp_path / "b", tiny(**{"ga.generations": 3}), seeds=[0, 1], backend="cpu", outputs=False)
-    one = evolve("two_module", tmp_path / "s1", tiny(**{"ga.generations": 3, "run.seed": 1}), backend="cpu", outputs=False)
+    both = evolve(
+        "two_module", tmp_path / "b", tiny(**{"ga.generations": 3}), seeds=[0, 1], backend="cpu", outputs=False
+    )
+    one = evolve(
+        "two_module", tmp_path / "s1", tiny(**{"ga.generations": 3, "run.seed": 1}), backend="cpu", outputs=False
+    )
     assert strip([both.history[1]]) == strip(one.history)
-    assert (tmp_path / "b" / "seed_0" / "metrics.jsonl").exists() and (tmp_path / "b" / "seed_1" / "metrics.jsonl").exists()
+    assert (tmp_path / "b" / "seed_0" / "metrics.jsonl").exists() and (
+        tmp_path / "b" / "seed_1" / "metrics.jsonl"
+    ).exists()
 
 
 def test_outputs_of_a_finished_run(tmp_path):

@@ -1,0 +1,138 @@
+"""Timestep convergence and speed-lever fidelity on genomes that really move.
+
+Evaluates K evolved genomes (the survivors of a run, best first) on the CPU backend (MuJoCo C,
+the same MJCF and solver settings as MJX) under several physics settings, and reports, per
+setting, the median over genomes of the relative change of fitness and speed against a
+reference. Rule used for defaults: a setting that moves either median by more than 2%
+(timestep) or 5% (speed levers) is not a default.
+
+  python experiments/physics_study.py --run RUN_DIR --top 8 --out experiments/results/physics_study
+  python experiments/physics_study.py --genomes top_genomes.json ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import mtran_jax  # noqa: F401
+from mtran_jax import cpu_backend, episode, mjcf, morphology, optimizers, runner, settings
+from mtran_jax.checkpoint import Checkpoints
+from mtran_jax.genome import Genome
+
+VARIANTS = {
+    "timestep": [
+        ("dt 5 ms (default)", {}),
+        ("dt 2.5 ms", {"physics.timestep": 0.0025}),
+        ("dt 1.25 ms", {"physics.timestep": 0.00125}),
+        ("dt 7.5 ms", {"physics.timestep": 0.0075}),
+    ],
+    "levers": [
+        ("default", {}),
+        ("iterations 1, ls 4", {"physics.iterations": 1, "physics.ls_iterations": 4}),
+        ("iterations 2, ls 4", {"physics.iterations": 2, "physics.ls_iterations": 4}),
+        ("box blocks", {"physics.collision": "box"}),
+        ("euler", {"physics.integrator": "euler"}),
+    ],
+}
+
+
+def top_genomes(run: Path, k: int) -> tuple[dict, Genome]:
+    frozen = json.loads((run / "config.json").read_text())
+    cfg = frozen["settings"]
+    morph = morphology.parse(frozen["configuration"])
+    opt = optimizers.make(frozen["optimizer"], cfg, morph)
+    like = runner.init_state(opt, frozen["seeds"], morph.num)
+    _, state, _, _ = Checkpoints(run / "checkpoints").restore(like)
+    pop = state[0][0]  # GA state population of run 0: survivors first, best first
+    return frozen, Genome(jnp.asarray(pop[0][0, :k]), jnp.asarray(pop[1][0, :k]))
+
+
+def evaluate(config_data, cfg, genomes) -> dict:
+    morph = morphology.parse(config_data)
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    ev = cpu_backend.CpuEvaluator(mjm, episode.make_episode(mjm, morph, cfg))
+    m = ev.evaluate(genomes)
+    ev.close()
+    return {
+        "fitness": np.asarray(m.fitness).tolist(),
+        "speed": np.asarray(m.speed).tolist(),
+        "valid": np.asarray(m.valid).tolist(),
+    }
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    src = ap.add_mutually_exclusive_group(required=True)
+    src.add_argument("--run", type=Path)
+    src.add_argument("--genomes", type=Path, help="JSON written by a previous call (genomes + configuration)")
+    ap.add_argument("--top", type=int, default=8)
+    ap.add_argument("--seconds", type=float, default=15.0)
+    ap.add_argument("--study", choices=list(VARIANTS), nargs="+", default=list(VARIANTS))
+    ap.add_argument("--out", type=Path, default=Path("experiments/results/physics_study"))
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    if args.run:
+        frozen, g = top_genomes(args.run, args.top)
+        doc = {
+            "configuration": frozen["configuration"],
+            "weights": np.asarray(g.weights).tolist(),
+            "init": np.asarray(g.init).tolist(),
+        }
+        (args.out / "genomes.json").write_text(json.dumps(doc))
+    else:
+        doc = json.loads(args.genomes.read_text())
+    config_data = doc["configuration"]
+    g = Genome(jnp.asarray(doc["weights"], jnp.int8)[: args.top], jnp.asarray(doc["init"], jnp.float32)[: args.top])
+    result = {"seconds": args.seconds, "genomes": int(g.weights.shape[0]), "studies": {}}
+    lines = []
+    for study in args.study:
+        rows = []
+        ref = None
+        for label, pairs in VARIANTS[study]:
+            cfg = settings.override(settings.defaults(), {"episode.seconds": args.seconds, **pairs})
+            r = evaluate(config_data, cfg, g)
+            if ref is None:
+                ref = r
+            f, f0 = np.array(r["fitness"]), np.array(ref["fitness"])
+            s, s0 = np.array(r["speed"]), np.array(ref["speed"])
+            row = {
+                "setting": label,
+                "pairs": pairs,
+                **r,
+                "median_fitness": float(np.median(f)),
+                "median_speed_cm_s": float(100 * np.median(s)),
+                "median_rel_fitness_change": float(np.median(np.abs(f - f0) / np.abs(f0))),
+                "median_rel_speed_change": float(np.median(np.abs(s - s0) / np.abs(s0))),
+                "valid": int(np.sum(r["valid"])),
+            }
+            rows.append(row)
+            print(json.dumps({k: row[k] for k in row if k not in ("fitness", "speed")}), flush=True)
+        result["studies"][study] = rows
+        lines += [
+            f"### {study} (reference: {rows[0]['setting']})",
+            "",
+            "| setting | median fitness | median speed (cm/s) | median rel. change fitness "
+            "| median rel. change speed | valid |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in rows:
+            lines.append(
+                f"| {row['setting']} | {row['median_fitness']:.1f} | {row['median_speed_cm_s']:.2f} | "
+                f"{100 * row['median_rel_fitness_change']:.1f}% | {100 * row['median_rel_speed_change']:.1f}% | "
+                f"{row['valid']}/{result['genomes']} |"
+            )
+        lines.append("")
+    (args.out / "physics_study.json").write_text(json.dumps(result, indent=1))
+    (args.out / "physics_study.md").write_text("\n".join(lines))
+    print("\n".join(lines))
+    jax.clear_caches()
+
+
+if __name__ == "__main__":
+    main()
