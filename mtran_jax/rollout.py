@@ -13,6 +13,9 @@ import io
 import jax
 import jax.numpy as jnp
 import mujoco
+import numpy as np
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 
 from . import episode as E
 
@@ -60,16 +63,27 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode):
     return episode
 
 
-def make_evaluator(mjm: mujoco.MjModel, ep: E.Episode):
-    """A jitted ``evaluate(genomes) -> Metrics`` over any leading batch shape."""
-    single = make_episode_fn(mjm, ep)
-    batched = jax.vmap(single)
+def make_evaluator(mjm: mujoco.MjModel, ep: E.Episode, devices=None):
+    """A jitted ``evaluate(genomes) -> Metrics`` over any leading batch shape.
+
+    With more than one local device the flattened population axis is sharded over a
+    ``jax.sharding.Mesh`` of them (``NamedSharding``, axis 'pop'), padded to a multiple of the
+    device count; XLA partitions the vmapped episodes, no collectives are needed.
+    """
+    batched = jax.vmap(make_episode_fn(mjm, ep))
+    devices = list(devices or jax.local_devices())
+    mesh = Mesh(np.array(devices), ("pop",)) if len(devices) > 1 else None
 
     @jax.jit
     def evaluate(genomes: Genome) -> Metrics:
         lead = genomes.weights.shape[:-2]
         flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(lead) :]), genomes)
-        out = batched(flat)
+        n = flat.weights.shape[0]
+        if mesh is not None:
+            pad = (-n) % len(devices)
+            flat = jax.tree.map(lambda x: jnp.concatenate([x, x[:pad]]), flat)
+            flat = jax.lax.with_sharding_constraint(flat, NamedSharding(mesh, P("pop")))
+        out = jax.tree.map(lambda x: x[:n], batched(flat))
         return jax.tree.map(lambda x: x.reshape(lead + x.shape[1:]), out)
 
     return evaluate

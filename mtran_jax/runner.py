@@ -27,7 +27,7 @@ from . import settings as S
 from .errors import MtranError
 from .genome import Genome
 
-RESUMABLE = {"ga.generations"}  # settings a resumed run may change
+RESUMABLE = {"ga.generations", "run.devices"}  # settings a resumed run may change
 
 
 class RunState(NamedTuple):
@@ -67,11 +67,14 @@ def pick_backend(name: str) -> str:
     return name
 
 
-def make_evaluator(backend: str, mjm, ep):
+def make_evaluator(backend: str, mjm, ep, devices: int = 0):
+    """The backend's evaluate function (and an object to close, or None). ``devices``: how many
+    local devices the mjx backend shards the population over (0: all)."""
     if backend == "mjx":
         from . import rollout
 
-        return rollout.make_evaluator(mjm, ep), None
+        local = jax.local_devices()
+        return rollout.make_evaluator(mjm, ep, local[: devices or len(local)]), None
     from . import cpu_backend
 
     ev = cpu_backend.CpuEvaluator(mjm, ep)
@@ -102,13 +105,25 @@ def _generation_metrics(m: fitness.Metrics) -> dict:
     }
 
 
-def make_step(opt: optimizers.Optimizer, evaluate, backend: str):
+def migrate(opt_state, generation, interval: int, migrants: int):
+    """Island model: every ``interval`` generations each run (island) replaces its last
+    ``migrants`` individuals by the best ``migrants`` of the previous island (a ring)."""
+    pop = opt_state.population  # GA: survivors first, best first
+    best = jax.tree.map(lambda x: jnp.roll(x[:, :migrants], 1, axis=0), pop)
+    moved = jax.tree.map(lambda x, b: x.at[:, -migrants:].set(b), pop, best)
+    now = (generation % interval) == 0
+    return opt_state._replace(population=jax.tree.map(lambda a, b: jnp.where(now, a, b), moved, pop))
+
+
+def make_step(opt: optimizers.Optimizer, evaluate, backend: str, island: tuple[int, int] = (0, 0)):
     """generation_step(state) -> (state, metrics): evaluate, reproduce, keep the best."""
     ask = jax.vmap(opt.ask)
     tell = jax.vmap(opt.tell)
 
     def after(state: RunState, pop: Genome, m: fitness.Metrics):
         new_opt = tell(state.opt, pop, m.fitness)
+        if island[0] > 0 and island[1] > 0 and opt.name == "ga":
+            new_opt = migrate(new_opt, state.generation + 1, *island)
         gm = _generation_metrics(m)
         champ = jax.tree.map(
             lambda x: jnp.take_along_axis(x, gm["index"].reshape((-1, 1) + (1,) * (x.ndim - 2)), 1)[:, 0], pop
@@ -273,8 +288,9 @@ def evolve(
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     ep = episode.make_episode(mjm, morph, cfg)
     opt = optimizers.make(optimizer, cfg, morph)
-    evaluate, closer = make_evaluator(backend, mjm, ep)
-    step = make_step(opt, evaluate, backend)
+    evaluate, closer = make_evaluator(backend, mjm, ep, cfg["run"]["devices"])
+    island = (cfg["island"]["interval"], cfg["island"]["migrants"]) if len(seeds) > 1 else (0, 0)
+    step = make_step(opt, evaluate, backend, island)
     state = init_state(opt, seeds, morph.num)
     history: list[list[dict]] = [[] for _ in seeds]
     ckpt = None

@@ -129,6 +129,9 @@ def validate(tree: Settings) -> None:
         (tree["physics"]["iterations"] >= 1, "physics.iterations", "must be at least 1"),
         (tree["run"]["runs"] >= 1, "run.runs", "must be at least 1"),
         (tree["run"]["checkpoint_every"] >= 1, "run.checkpoint_every", "must be at least 1"),
+        (tree["run"]["devices"] >= 0, "run.devices", "must not be negative (0: all local devices)"),
+        (tree["island"]["interval"] >= 0, "island.interval", "must not be negative (0: no migration)"),
+        (0 <= tree["island"]["migrants"] < survivors(tree), "island.migrants", "must be under the survivors"),
     ]
     for ok, key, why in checks:
         if not ok:
