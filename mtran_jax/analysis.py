@@ -30,6 +30,18 @@ def phase_difference(a: np.ndarray, b: np.ndarray, dt: float) -> float:
     return float(np.mod(np.angle(np.sum(a * z)) - np.angle(np.sum(b * z)), 2 * np.pi))
 
 
+def instantaneous_phase(signal: np.ndarray) -> np.ndarray:
+    """Unwrapped phase (rad) of the analytic signal (FFT Hilbert transform) of a 1-D signal."""
+    x = np.asarray(signal, float) - np.mean(signal)
+    n = len(x)
+    h = np.zeros(n)
+    h[0] = 1.0
+    h[1 : (n + 1) // 2] = 2.0
+    if n % 2 == 0:
+        h[n // 2] = 1.0
+    return np.unwrap(np.angle(np.fft.ifft(np.fft.fft(x) * h)))
+
+
 def speed_cm_s(com: np.ndarray, seconds: float) -> float:
     """Average horizontal COM speed, cm/s."""
     return float(100.0 * np.linalg.norm(com[-1, :2] - com[0, :2]) / seconds)

@@ -12,3 +12,42 @@ def test_basic_cpg_runs_and_writes_its_figure_and_table(tmp_path):
     d = json.loads((tmp_path / "basic_cpg.json").read_text())
     assert [r["case"] for r in d["rows"]] == ["stand-alone", "Case I", "Case II", "Case III"]
     assert (tmp_path / "fig5_basic_cpg.png").stat().st_size > 1000
+
+
+def test_gait_analysis_runs_on_a_short_episode(tmp_path):
+    import gait_analysis
+
+    best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100" / "best.json"
+    gait_analysis.main(["--best", str(best), "--out", str(tmp_path), "--seconds", "1.5"])
+    d = json.loads((tmp_path / "gait_analysis.json").read_text())
+    assert len(d["terrains"]) == 12 and {"network", "disturbance", "legs_phase_rad"} <= set(d)
+    assert (tmp_path / "fig9_fig11.png").exists() and (tmp_path / "fig12_disturbance.png").exists()
+
+
+def test_fig8_tables_runs_at_a_tiny_size(tmp_path):
+    import fig8_tables
+
+    fig8_tables.main(["--out", str(tmp_path), "--configs", "thread", "--seeds", "0-1",
+                      "--population", "6", "--generations", "2", "--seconds", "0.45", "--backend", "cpu"])
+    d = json.loads((tmp_path / "fig8_tables.json").read_text())
+    assert d["rows"][0]["config"] == "thread" and (tmp_path / "fig8_fitness.png").exists()
+
+
+def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
+    """§IV-C: joint angles recorded every 15 ms, replayed by the position servo, same ground."""
+    import numpy as np
+
+    from mtran_jax import episode, genome, mjcf, morphology, settings, simulate
+
+    best = json.loads((Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100"
+                       / "best.json").read_text())
+    cfg = settings.override(settings.defaults(), {"episode.seconds": 4.0})
+    morph = morphology.load("four_legged")
+    m = mjcf.build_model(morph, cfg)
+    ep = episode.make_episode(m, morph, cfg)
+    _, cpg_run = simulate.run(m, ep, genome.from_json(best["genome"], morph.num))
+    _, replay = simulate.run(m, ep, playback=cpg_run.angles)
+    assert np.degrees(np.abs(replay.angles[10:] - cpg_run.angles[9:-1])).mean() < 5.0
+    d_cpg = np.linalg.norm(cpg_run.com[-1, :2] - cpg_run.com[0, :2])
+    d_rep = np.linalg.norm(replay.com[-1, :2] - replay.com[0, :2])
+    assert abs(d_rep - d_cpg) < 0.3 * d_cpg

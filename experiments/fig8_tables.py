@@ -1,0 +1,127 @@
+"""Fig. 8, Tables II and IV: the GA on all six configurations (a)-(f), several seeds each.
+
+For each configuration, ``--seeds`` runs evolve together in one batch (``mtran evolve --seeds``);
+the script plots the fitness curves (mean and spread over seeds), and tabulates the best gait's
+oscillation frequency (Table II) and speed (Table IV, simulation column) beside the paper's, with
+the paper's claims checked: every configuration moves, the wheel (d) has the best fitness.
+
+  python experiments/fig8_tables.py --out experiments/results/fig8 [--paper] [--seeds 0-4]
+  python experiments/fig8_tables.py --population 20 --generations 15 --seconds 8   # reduced
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+import mtran_jax  # noqa: F401
+from mtran_jax import evolve, settings
+
+CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
+    "four_legged": ("(a)", 1.15, 23.0),
+    "h_shaped": ("(b)", 1.11, 6.8),
+    "six_legged": ("(c)", 1.06, 19.0),
+    "wheel": ("(d)", 1.27, 49.3),
+    "thread": ("(e)", 1.23, 7.9),
+    "four_legged_b": ("(f)", 1.21, 6.7),
+}
+
+
+def seeds_of(text: str) -> list[int]:
+    a, _, b = text.partition("-")
+    return list(range(int(a), int(b or a) + 1))
+
+
+def plot(path: Path, results: dict) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4), dpi=100)
+    for name, hist in results.items():
+        best = np.array([[h["best"] for h in run] for run in hist])
+        g = np.arange(1, best.shape[1] + 1)
+        line = ax.plot(g, best.mean(0), label=f"{CONFIGS[name][0]} {name}")[0]
+        ax.fill_between(g, best.min(0), best.max(0), color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("generation")
+    ax.set_ylabel("best fitness (eq. 7): mean, range over seeds")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("experiments/results/fig8"))
+    ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
+    ap.add_argument("--seeds", default="0-4")
+    ap.add_argument("--population", type=int, default=150)
+    ap.add_argument("--generations", type=int, default=150)
+    ap.add_argument("--seconds", type=float, default=15.0)
+    ap.add_argument("--backend", default="auto")
+    ap.add_argument("--set", action="append", default=[])
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    pairs = [
+        f"ga.population={args.population}",
+        f"ga.generations={args.generations}",
+        f"episode.seconds={args.seconds}",
+        *args.set,
+    ]
+    cfg = settings.override(settings.defaults(), pairs)
+    seeds = seeds_of(args.seeds)
+    results, rows = {}, []
+    for name in args.configs:
+        r = evolve(name, args.out / name, cfg, seeds=seeds, backend=args.backend, force=True, outputs=False)
+        results[name] = r.history
+        finals = [run[-1] for run in r.history]
+        best_run = int(np.argmax([b["fitness"] for b in r.best]))
+        found = max(r.history[best_run], key=lambda h: h["best"])
+        label, hz, cms = CONFIGS[name]
+        rows.append(
+            {
+                "config": name,
+                "paper": label,
+                "best_fitness": r.best[best_run]["fitness"],
+                "mean_final_best": float(np.mean([f["best"] for f in finals])),
+                "frequency_hz": found["frequency"],
+                "paper_frequency_hz": hz,
+                "speed_cm_s": 100 * found["speed"],
+                "paper_speed_cm_s": cms,
+                "seeds": seeds,
+            }
+        )
+        print(json.dumps(rows[-1]), flush=True)
+    plot(args.out / "fig8_fitness.png", results)
+    doc = {"settings": pairs, "backend": args.backend, "rows": rows}
+    wheel_best = max(rows, key=lambda r: r["best_fitness"])["config"] == "wheel" if "wheel" in args.configs else None
+    doc["claims"] = {
+        "every configuration moves (best speed > 1 cm/s)": all(r["speed_cm_s"] > 1 for r in rows),
+        "the wheel has the best fitness": wheel_best,
+    }
+    measured = sorted(rows, key=lambda r: -r["speed_cm_s"])
+    paper = sorted(rows, key=lambda r: -r["paper_speed_cm_s"])
+    doc["claims"]["same speed order as Table IV"] = [r["config"] for r in measured] == [r["config"] for r in paper]
+    (args.out / "fig8_tables.json").write_text(json.dumps(doc, indent=1))
+    lines = [
+        "| config | best fitness | frequency (Hz) | Table II (Hz) | speed (cm/s) | Table IV (cm/s) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['paper']} {r['config']} | {r['best_fitness']:.1f} | {r['frequency_hz']:.2f} | "
+            f"{r['paper_frequency_hz']:.2f} | {r['speed_cm_s']:.1f} | {r['paper_speed_cm_s']:.1f} |"
+        )
+    lines += ["", *(f"- {k}: {v}" for k, v in doc["claims"].items())]
+    (args.out / "fig8_tables.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main()
