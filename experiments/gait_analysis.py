@@ -34,6 +34,18 @@ def setup(config, seconds, terrain="normal"):
     return morph, mjm, episode.make_episode(mjm, morph, cfg)
 
 
+def tipped_over(qpos: np.ndarray) -> bool:
+    """The root block's z axis turned more than 60 degrees from where it started."""
+    import mujoco
+
+    def up(q):
+        r = np.zeros(9)
+        mujoco.mju_quat2Mat(r, q[3:7])
+        return r.reshape(3, 3)[:, 2]
+
+    return bool(up(qpos[0]) @ up(qpos[-1]) < 0.5)
+
+
 def heading_change(com: np.ndarray) -> float:
     """Degrees between the direction of the first and the last third of the COM path."""
     n = len(com) // 3
@@ -92,7 +104,7 @@ def main(argv=None):
     ap.add_argument("--best", type=Path, default=Path("experiments/results/four_legged_paper_h100/best.json"))
     ap.add_argument("--out", type=Path, default=Path("experiments/results/gait_a"))
     ap.add_argument("--seconds", type=float, default=15.0)
-    ap.add_argument("--push", type=float, default=10.0, help="N, lateral, 0.2 s, at 1/3 and 2/3 of the episode")
+    ap.add_argument("--push", type=float, default=30.0, help="N, lateral, 0.2 s, at 1/3 and 2/3 of the episode")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     best = json.loads(args.best.read_text())
@@ -125,12 +137,15 @@ def main(argv=None):
 
     _, pert = simulate.run(mjm, ep, g, push=push)
     ph, ph0 = analysis.instantaneous_phase(pert.angles[:, 6]), analysis.instantaneous_phase(base.angles[:, 6])
-    err = np.abs(np.angle(np.exp(1j * (ph - ph0))))
-    after = np.flatnonzero((pert.time > t2 + 0.2) & (err < 0.5))
+    err = np.abs(np.angle(np.exp(1j * (ph - ph0))))  # phase lost or gained against the undisturbed run
+    win = (pert.time >= t2) & (pert.time < t2 + 3.0)
+    peak = int(np.flatnonzero(win)[np.argmax(err[win])])
+    back = np.flatnonzero((np.arange(len(err)) > peak) & (err < 0.2))
     result["disturbance"] = {
         "force_N": args.push,
         "at_s": [t1, t2],
-        "recovered_after_s": float(pert.time[after[0]] - t2 - 0.2) if len(after) else None,
+        "peak_phase_error_rad": float(err[peak]),
+        "recovered_after_s": float(pert.time[back[0]] - pert.time[peak]) if len(back) else None,
         "final_phase_offset_rad": float(err[-1]),
     }
     plots(args.out, morph, base, dt, pert, base)
@@ -147,7 +162,7 @@ def main(argv=None):
                     "distance_m": float(np.linalg.norm(tr.com[-1, :2] - tr.com[0, :2])),
                     "speed_cm_s": analysis.speed_cm_s(tr.com, ep_t.seconds),
                     "heading_change_deg": heading_change(tr.com),
-                    "failed": bool(not mm.valid or tr.com[:, 2].min() < 0.02),
+                    "failed": bool(not mm.valid or tipped_over(tr.qpos)),
                     "hip_amplitude_deg": float(np.degrees(np.ptp(hip))),
                 }
             )

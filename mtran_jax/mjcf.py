@@ -19,7 +19,8 @@ from .errors import ConfigurationError
 from .morphology import Morphology
 from .settings import Settings, defaults
 
-# Terrain friction (sliding) and heights: our choices, stated in README.
+# Terrain friction (sliding) and heights: our choices, stated in README. The ground has geom
+# priority 1, so its friction is the contact's (MuJoCo would otherwise take the larger).
 TERRAIN_FRICTION = {"normal": 1.0, "sticky": 2.0, "slippery": 0.2}
 UNEVEN_HEIGHT = (0.005, 0.02)  # m, bump heights drawn uniformly
 SLOPE_DEG = 5.0
@@ -266,7 +267,7 @@ def build_xml(
         f'    <geom contype="{robot_mask[0]}" conaffinity="{robot_mask[1]}" condim="3" friction="1 0.005 0.0001"/>',
         '    <default class="block"><geom group="1"/></default>',
         '    <default class="visual"><geom contype="0" conaffinity="0" group="2" mass="0"/></default>',
-        '    <default class="ground"><geom contype="1" conaffinity="2" condim="3" rgba="0.82 0.82 0.78 1"/></default>',
+        '    <default class="ground"><geom contype="1" conaffinity="2" condim="3" priority="1" rgba="0.82 0.82 0.78 1"/></default>',
         "  </default>",
         "  <asset>",
         f'    <mesh name="block" vertex="{_fmt(verts)}"/>',

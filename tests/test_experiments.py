@@ -47,7 +47,8 @@ def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
     ep = episode.make_episode(m, morph, cfg)
     _, cpg_run = simulate.run(m, ep, genome.from_json(best["genome"], morph.num))
     _, replay = simulate.run(m, ep, playback=cpg_run.angles)
-    assert np.degrees(np.abs(replay.angles[10:] - cpg_run.angles[9:-1])).mean() < 5.0
+    # the servo follows one control step behind: 0.25 deg mean error measured (13.9 for a wrong sequence)
+    assert np.degrees(np.abs(replay.angles[11:] - cpg_run.angles[10:-1])).mean() < 1.0
     d_cpg = np.linalg.norm(cpg_run.com[-1, :2] - cpg_run.com[0, :2])
     d_rep = np.linalg.norm(replay.com[-1, :2] - replay.com[0, :2])
-    assert abs(d_rep - d_cpg) < 0.3 * d_cpg
+    assert abs(d_rep - d_cpg) < 0.1 * d_cpg  # 3.4% measured
