@@ -34,6 +34,7 @@ class GAConfig(NamedTuple):
     lo: np.ndarray  # (4,) lower bounds of (u1, v1, u2, v2)
     hi: np.ndarray
     mask: np.ndarray  # (num, num) int8: which weights evolve
+    mirror: tuple | None = None  # (perm, half) for the symmetric GA of §V-A, else None
 
 
 class GAState(NamedTuple):
@@ -41,7 +42,7 @@ class GAState(NamedTuple):
     key: jax.Array  # uint32[2]
 
 
-def make_config(cfg: Settings, mask: np.ndarray) -> GAConfig:
+def make_config(cfg: Settings, mask: np.ndarray, mirror: tuple | None = None) -> GAConfig:
     ga, lo_hi = cfg["ga"], G.bounds(cfg)
     return GAConfig(
         population=ga["population"],
@@ -55,7 +56,15 @@ def make_config(cfg: Settings, mask: np.ndarray) -> GAConfig:
         lo=lo_hi[0],
         hi=lo_hi[1],
         mask=np.asarray(mask, np.int8),
+        mirror=mirror,
     )
+
+
+def _constrain(g: Genome, cfg: GAConfig) -> Genome:
+    """The symmetric GA keeps every genome mirror-symmetric (§V-A)."""
+    if cfg.mirror is None:
+        return g
+    return g._replace(weights=jax.vmap(lambda w: G.symmetrize(w, *cfg.mirror))(g.weights))
 
 
 def roulette(key: jax.Array, fitness: jax.Array, n: int) -> jax.Array:
@@ -128,13 +137,14 @@ def reproduce(key: jax.Array, population: Genome, fitness: jax.Array, cfg: GACon
     nxt = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), surv, children)
     mutated = jax.vmap(mutate, (0, 0, None))(jax.random.split(k_mut, cfg.population), nxt, cfg)
     which = jax.random.bernoulli(k_which, cfg.m_rate, (cfg.population,)).at[0].set(False)  # elitism
-    return jax.tree.map(lambda m, x: jnp.where(which.reshape((-1,) + (1,) * (x.ndim - 1)), m, x), mutated, nxt)
+    out = jax.tree.map(lambda m, x: jnp.where(which.reshape((-1,) + (1,) * (x.ndim - 1)), m, x), mutated, nxt)
+    return _constrain(out, cfg)
 
 
 def init(key: jax.Array, cfg: GAConfig) -> GAState:
     k_pop, k_next = jax.random.split(key)
     pop = jax.vmap(lambda k: G.random(k, cfg.lo, cfg.hi, cfg.mask))(jax.random.split(k_pop, cfg.population))
-    return GAState(pop, k_next)
+    return GAState(_constrain(pop, cfg), k_next)
 
 
 def ask(state: GAState, cfg: GAConfig) -> Genome:

@@ -37,6 +37,22 @@ def allowed(num: int) -> np.ndarray:
     return 1 - np.eye(num, dtype=np.int8)
 
 
+def mirror_tables(pairs, num: int) -> tuple[np.ndarray, np.ndarray]:
+    """(perm, half) of a mirror map: perm[i] is the CPG facing i; half marks the evolved half
+    (the first CPG of each pair)."""
+    perm, half = np.arange(num), np.zeros(num, bool)
+    for i, j in pairs:
+        perm[i], perm[j], half[i] = j, i, True
+    return perm, half
+
+
+def symmetrize(weights: jax.Array, perm: np.ndarray, half: np.ndarray) -> jax.Array:
+    """§V-A: rows of the evolved half are kept; the facing CPG j = perm[i] gets
+    weight_{perm i, perm k} = weight_{i k} (the half's connections, applied symmetrically)."""
+    mirrored = weights[perm][:, perm]
+    return jnp.where(jnp.asarray(half)[:, None], weights, mirrored)
+
+
 def population(key: jax.Array, size: int, num: int, settings, mask=None) -> Genome:
     """``size`` random genomes of ``num`` CPGs."""
     lo, hi = bounds(settings)

@@ -12,7 +12,8 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from . import es, ga
-from .genome import allowed
+from .errors import MtranError
+from .genome import allowed, mirror_tables
 from .morphology import Morphology
 
 
@@ -39,7 +40,14 @@ def network_mask(morph: Morphology, network: str) -> np.ndarray:
 def make(name: str, cfg, morph: Morphology) -> Optimizer:
     mask = network_mask(morph, cfg["ga"]["network"])
     mod = {"ga": ga, "es": es}[name]
-    c = mod.make_config(cfg, mask)
+    if cfg["ga"]["symmetric"]:
+        if name != "ga":
+            raise MtranError("setting ga.symmetric: only the GA evolves a symmetric network (§V-A)")
+        if not morph.mirror:
+            raise MtranError(f"setting ga.symmetric: configuration {morph.name} has no mirror map")
+        c = ga.make_config(cfg, mask, mirror_tables(morph.mirror, morph.num))
+    else:
+        c = mod.make_config(cfg, mask)
     return Optimizer(
         name,
         c.population,

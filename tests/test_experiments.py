@@ -27,8 +27,24 @@ def test_gait_analysis_runs_on_a_short_episode(tmp_path):
 def test_fig8_tables_runs_at_a_tiny_size(tmp_path):
     import fig8_tables
 
-    fig8_tables.main(["--out", str(tmp_path), "--configs", "thread", "--seeds", "0-1",
-                      "--population", "6", "--generations", "2", "--seconds", "0.45", "--backend", "cpu"])
+    fig8_tables.main(
+        [
+            "--out",
+            str(tmp_path),
+            "--configs",
+            "thread",
+            "--seeds",
+            "0-1",
+            "--population",
+            "6",
+            "--generations",
+            "2",
+            "--seconds",
+            "0.45",
+            "--backend",
+            "cpu",
+        ]
+    )
     d = json.loads((tmp_path / "fig8_tables.json").read_text())
     assert d["rows"][0]["config"] == "thread" and (tmp_path / "fig8_fitness.png").exists()
 
@@ -39,8 +55,11 @@ def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
 
     from mtran_jax import episode, genome, mjcf, morphology, settings, simulate
 
-    best = json.loads((Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100"
-                       / "best.json").read_text())
+    best = json.loads(
+        (
+            Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100" / "best.json"
+        ).read_text()
+    )
     cfg = settings.override(settings.defaults(), {"episode.seconds": 4.0})
     morph = morphology.load("four_legged")
     m = mjcf.build_model(morph, cfg)
@@ -52,3 +71,26 @@ def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
     d_cpg = np.linalg.norm(cpg_run.com[-1, :2] - cpg_run.com[0, :2])
     d_rep = np.linalg.norm(replay.com[-1, :2] - replay.com[0, :2])
     assert abs(d_rep - d_cpg) < 0.1 * d_cpg  # 3.4% measured
+
+
+def test_network_variants_runs_at_a_tiny_size(tmp_path):
+    import network_variants
+
+    network_variants.main(
+        [
+            "--out",
+            str(tmp_path),
+            "--seeds",
+            "0",
+            "--population",
+            "6",
+            "--generations",
+            "1",
+            "--seconds",
+            "0.3",
+            "--backend",
+            "cpu",
+        ]
+    )
+    d = json.loads((tmp_path / "network_variants.json").read_text())
+    assert [r["variant"].split()[0] for r in d["rows"]] == ["global", "symmetric", "local"]

@@ -117,3 +117,24 @@ def test_optimizer_solves_a_synthetic_problem_in_9_of_10_seeds(name, two_module)
             assert np.all(np.diff(best) >= -1e-6)  # elitism: the best never decreases
         solved += int(best.max() >= 0.15 * float(first))  # closed 85% of the gap to the optimum, 0
     assert solved >= 9
+
+
+def test_symmetric_and_local_networks_stay_constrained(two_module):
+    from mtran_jax import morphology
+    from mtran_jax.genome import mirror_tables
+
+    morph = morphology.load("four_legged")
+    cfg = settings.override(settings.defaults(), {"ga.symmetric": True, "ga.population": 12})
+    opt = optimizers.make("ga", cfg, morph)
+    perm, half = mirror_tables(morph.mirror, morph.num)
+    state = opt.init(jax.random.PRNGKey(0))
+    for s in range(3):
+        state = opt.tell(state, state.population, jax.random.normal(jax.random.PRNGKey(s), (12,)))
+    w = np.asarray(state.population.weights)
+    assert all((x[perm][:, perm] == x).all() for x in w) and np.abs(w).sum() > 0
+    local = optimizers.network_mask(morph, "local")
+    cfg = settings.override(settings.defaults(), {"ga.network": "local", "ga.population": 12})
+    opt = optimizers.make("ga", cfg, morph)
+    state = opt.tell(opt.init(jax.random.PRNGKey(1)), opt.init(jax.random.PRNGKey(1)).population, jnp.arange(12.0))
+    assert np.all(np.asarray(state.population.weights)[:, local == 0] == 0)
+    assert local[6, 7] == 1 and local[6, 0] == 0  # same module yes; module 3 is not connected to module 0
