@@ -267,7 +267,8 @@ def build_xml(
         f'    <geom contype="{robot_mask[0]}" conaffinity="{robot_mask[1]}" condim="3" friction="1 0.005 0.0001"/>',
         '    <default class="block"><geom group="1"/></default>',
         '    <default class="visual"><geom contype="0" conaffinity="0" group="2" mass="0"/></default>',
-        '    <default class="ground"><geom contype="1" conaffinity="2" condim="3" priority="1" rgba="0.82 0.82 0.78 1"/></default>',
+        '    <default class="ground">'
+        '<geom contype="1" conaffinity="2" condim="3" priority="1" rgba="0.82 0.82 0.78 1"/></default>',
         "  </default>",
         "  <asset>",
         f'    <mesh name="block" vertex="{_fmt(verts)}"/>',
