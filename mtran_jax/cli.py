@@ -35,10 +35,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}{hint}\n")
 
 
-def _settings(args):
+def _settings(args, base=None):
     from . import settings as S
 
-    cfg = S.from_file(args.settings) if getattr(args, "settings", None) else S.defaults()
+    cfg = base or S.defaults()
+    if getattr(args, "settings", None):
+        cfg = S.from_file(args.settings, cfg)
     pairs = {}
     if getattr(args, "paper", False):
         pairs.update(PAPER)
@@ -84,7 +86,7 @@ def cmd_validate(args) -> int:
 def _summary(morph, m) -> str:
     from . import mjcf
 
-    loops = sum(1 for e in range(m.neq))
+    loops = m.neq
     conns = ", ".join(f"{morph.modules[c.active].name}.A-{morph.modules[c.passive].name}.P" for c in morph.connections)
     lines = [
         f"{morph.name}: {morph.description}",
@@ -185,8 +187,12 @@ def cmd_evolve(args) -> int:
 
     if args.resume:
         cfg = None
-        if args.set or args.settings or args.population or args.seed is not None or args.paper:
-            cfg = _settings(args)
+        if args.set or args.settings or args.population or args.seed is not None or args.paper or args.seconds:
+            try:  # the run's own settings, with what the user changed on top (refused if it matters)
+                frozen = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
+            except (OSError, ValueError, KeyError):
+                raise MtranError(f"--resume {args.resume}: not a run folder (no readable config.json)") from None
+            cfg = _settings(args, frozen)
         res = evolve.evolve(
             resume=args.resume,
             cfg=cfg,

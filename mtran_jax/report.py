@@ -11,7 +11,7 @@ import numpy as np
 from . import analysis, episode, genome, mjcf, simulate
 
 
-def write_run(out: Path, morph, mjm_eval, cfg, result, log, video: bool = True) -> None:
+def write_run(out: Path, morph, cfg, result, log, video: bool = True) -> None:
     mjm = mjcf.build_model(morph, cfg)  # with connection sensors
     ep = episode.make_episode(mjm, morph, cfg)
     multi = len(result.best) > 1

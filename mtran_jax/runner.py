@@ -353,7 +353,7 @@ def evolve(
     if out is not None and outputs:
         from . import report
 
-        report.write_run(out, morph, mjm, cfg, result, log)
+        report.write_run(out, morph, cfg, result, log)
     return result
 
 

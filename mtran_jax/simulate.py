@@ -13,6 +13,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
+from . import analysis
 from . import cpg as C
 from . import episode as E
 from .fitness import Metrics
@@ -104,11 +105,12 @@ def run(
         rec["velocity"][t] = d.qvel[ep.dadr]
         rec["torque"][t] = d.actuator_force
         force[t] = _connection_force(mjm, d)
-    if playback is not None:  # frequency of the joint motion instead of the CPG output
-        dev = rec["angles"] - rec["angles"].mean(0)
-        carry = carry._replace(prev_out=jnp.asarray(dev[-1]))
     carry = carry._replace(loss=jnp.float32(loss), valid=jnp.bool_(valid))
     metrics = E.finish(ep, jnp.asarray(com[:, :2], jnp.float32), carry)
+    if playback is not None:  # no CPG drives the joints: the frequency of the joint motion instead
+        half = rec["angles"][T // 2 :]
+        freq = np.mean([analysis.frequency(half[:, j], ep.control_dt) for j in range(num)])
+        metrics = metrics._replace(frequency=jnp.float32(freq))
     traj = Trajectory(
         np.arange(1, T + 1) * ep.control_dt,
         qpos,

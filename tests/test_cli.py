@@ -85,3 +85,7 @@ def test_evolve_then_resume_from_the_command_line(tmp_path):
     assert rc == 2 and "--resume" in err
     assert cli.main(["evolve", "--resume", str(out), "--generations", "3", "--quiet"]) == 0
     assert len((out / "metrics.jsonl").read_text().splitlines()) == 3
+    # a resumable setting on top of the run's own settings is taken; another one is refused
+    assert cli.main(["evolve", "--resume", str(out), "--generations", "4", "--set", "run.devices=1", "--quiet"]) == 0
+    rc, _, err = mtran("evolve", "--resume", str(out), "--set", "ga.s_rate=0.5")
+    assert rc == 2 and "ga.s_rate" in err and len(err.strip().splitlines()) == 1
