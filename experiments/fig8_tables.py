@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import evolve, settings
+from mtran_jax import evolve, genome, settings
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),
@@ -84,6 +84,14 @@ def main(argv=None):
         best_run = int(np.argmax([b["fitness"] for b in r.best]))
         found = max(r.history[best_run], key=lambda h: h["best"])
         label, hz, cms = CONFIGS[name]
+        g = genome.Genome(*(np.asarray(x) for x in r.best[best_run]["genome"]))
+        doc = {
+            "configuration": name,
+            "seed": seeds[best_run],
+            "fitness": r.best[best_run]["fitness"],
+            "genome": genome.to_json(g),
+        }
+        (args.out / name / "best.json").write_text(json.dumps(doc))
         rows.append(
             {
                 "config": name,

@@ -94,3 +94,13 @@ def test_network_variants_runs_at_a_tiny_size(tmp_path):
     )
     d = json.loads((tmp_path / "network_variants.json").read_text())
     assert [r["variant"].split()[0] for r in d["rows"]] == ["global", "symmetric", "local"]
+
+
+def test_connection_force_runs_on_a_short_episode(tmp_path):
+    import connection_force
+
+    best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "fig8_cpu_reduced" / "wheel" / "best.json"
+    connection_force.main(["--best", str(best), "--out", str(tmp_path), "--seconds", "1.0", "--terrains", "normal"])
+    rows = json.loads((tmp_path / "connection_force.json").read_text())["rows"]
+    assert [r["controller"] for r in rows] == ["cpg", "playback"]
+    assert all(0 < r["max_connection_force_N"] < 1000 for r in rows)  # the weld and sensors report real forces
