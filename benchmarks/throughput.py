@@ -80,16 +80,19 @@ def time_mjx(mjm, ep, pop, repeats: int) -> dict:
     }
 
 
-def time_cpu(mjm, ep, pop, nthread: int) -> dict:
+def time_cpu(mjm, ep, pop, nthread: int, repeats: int = 2) -> dict:
+    """The CPU backend after a warm-up through its real code path; best of ``repeats``."""
     ev = cpu_backend.CpuEvaluator(mjm, ep, nthread)
     t0 = time.perf_counter()
-    ev.warmup(pop)  # jit of the CPG step at this batch shape
+    ev.warmup(pop)  # compiles the per-step JAX functions at this batch shape
     warm = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    out = ev.evaluate(pop)
-    run = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = ev.evaluate(pop)
+        times.append(time.perf_counter() - t0)
     ev.close()
-    return {"warmup_s": warm, "run_s": run, "nthread": nthread, "valid": int(np.sum(out.valid))}
+    return {"warmup_s": warm, "run_s": min(times), "runs_s": times, "nthread": nthread, "valid": int(np.sum(out.valid))}
 
 
 def main(argv=None) -> dict:
@@ -104,10 +107,21 @@ def main(argv=None) -> dict:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--no-mjx", action="store_true")
     ap.add_argument("--single-thread", action="store_true", help="also time the CPU backend on one thread")
+    ap.add_argument("--cache-dir", default=None, help="JAX persistent compilation cache (time a 2nd run from it)")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
+    if args.cache_dir:
+        jax.config.update("jax_compilation_cache_dir", args.cache_dir)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     cfg = settings.override(settings.defaults(), [f"episode.seconds={args.seconds}", *args.set])
-    result = {"host": host_info(), "seconds_timed": args.seconds, "settings": args.set, "rows": []}
+    result = {
+        "host": host_info(),
+        "seconds_timed": args.seconds,
+        "settings": args.set,
+        "rows": [],
+        "compilation_cache": args.cache_dir,
+    }
 
     def save():
         if args.out:
@@ -131,12 +145,12 @@ def main(argv=None) -> dict:
                     r["peak_mib"] = peak_memory()
                 row["mjx"] = r
             if n in (args.cpu_pops if args.cpu_pops is not None else args.pops):
-                r = time_cpu(mjm, ep, pop, os.cpu_count())
+                r = time_cpu(mjm, ep, pop, os.cpu_count(), args.repeats)
                 r["steps_per_s"] = n * steps_per / r["run_s"]
                 r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
                 row["cpu"] = r
                 if args.single_thread:
-                    r1 = time_cpu(mjm, ep, pop, 1)
+                    r1 = time_cpu(mjm, ep, pop, 1, args.repeats)
                     r1["steps_per_s"] = n * steps_per / r1["run_s"]
                     row["cpu_1thread"] = r1
             if "mjx" in row and "cpu" in row and "steps_per_s" in row["mjx"]:

@@ -45,24 +45,22 @@ class CpuEvaluator:
         self._control = jax.jit(jax.vmap(lambda g, c, a, t: E.control(ep, g, c, a, t), in_axes=(0, 0, 0, None)))
         self._bounds = jax.jit(jax.vmap(lambda q, v, c: E.within_bounds(ep, q, v, c)))
         self._finish = jax.jit(jax.vmap(lambda p, c: E.finish(ep, p, c)))
+        self._torque = jax.jit(lambda c, w: E.motor_torque(ep, c, w))
 
     def warmup(self, genomes: Genome) -> None:
-        """Compiles the CPG and metric steps for this batch shape (kept out of timings)."""
-        n = int(np.prod(genomes.weights.shape[:-2]))
-        g = jax.tree.map(lambda x: jnp.asarray(x).reshape((n,) + x.shape[-2:]), genomes)
-        c = self._start(g)
-        c, _ = self._control(g, c, jnp.zeros((n, self.ep.num), jnp.float32), 0)
-        self._bounds(jnp.zeros((n, self.mjm.nq)), jnp.zeros((n, self.mjm.nv)), jnp.zeros((n, 3)))
-        jax.block_until_ready(self._finish(jnp.zeros((n, self.ep.n_ctrl + 1, 2), jnp.float32), c))
+        """Compiles the CPG and metric steps for this batch shape (kept out of timings): the
+        real code path for two control steps."""
+        self.evaluate(genomes, steps=2)
 
     def close(self):
         self.pool.close()
 
-    def evaluate(self, genomes: Genome) -> Metrics:
+    def evaluate(self, genomes: Genome, steps: int | None = None) -> Metrics:
+        """Metrics of a batch; ``steps`` limits the control steps (warm-up only)."""
         with jax.default_device(self.cpu):  # the CPG steps stay beside the CPU physics
-            return self._evaluate(genomes)
+            return self._evaluate(genomes, ep_steps=steps)
 
-    def _evaluate(self, genomes: Genome) -> Metrics:
+    def _evaluate(self, genomes: Genome, ep_steps: int | None = None) -> Metrics:
         ep, m = self.ep, self.mjm
         lead = genomes.weights.shape[:-2]
         g = jax.tree.map(lambda x: jnp.asarray(x).reshape((-1,) + x.shape[len(lead) :]), genomes)
@@ -78,13 +76,13 @@ class CpuEvaluator:
         out_sens = np.empty((n, ep.n_sub, m.nsensordata))
         qadr = self.qpos_sl.start + ep.qadr
         dadr = self.qvel_sl.start + ep.dadr
-        for t in range(ep.n_ctrl):
+        for t in range(ep.n_ctrl if ep_steps is None else ep_steps):
             carry, ctrl = self._control(g, carry, state[:, qadr].astype(np.float32), t)
             ctrl = np.asarray(ctrl, np.float64)
             control = np.repeat(ctrl[:, None, :], ep.n_sub, axis=1)
             self.pool.rollout(m, self.datas, state, control, nstep=ep.n_sub, state=out_state, sensordata=out_sens)
             omega = np.concatenate([state[:, None, dadr], out_state[:, :-1, dadr]], axis=1)
-            torque = np.asarray(E.motor_torque(ep, ctrl[:, None, :], omega))
+            torque = np.asarray(self._torque(ctrl[:, None, :], omega), np.float64)
             loss += np.abs(torque * omega).sum(axis=(1, 2)) * ep.timestep
             state = out_state[:, -1].copy()
             com = out_sens[:, -1, self.com_sl]
@@ -92,6 +90,6 @@ class CpuEvaluator:
             valid &= ok
             state[~valid] = self.state0  # a failed individual idles at the start state
             path[:, t + 1] = np.where(valid[:, None], com[:, :2], path[:, t])
-        carry = carry._replace(loss=jnp.asarray(loss, jnp.float32), valid=jnp.asarray(valid))
+        carry = carry._replace(loss=np.asarray(loss, np.float32), valid=np.asarray(valid))
         metrics = self._finish(jnp.asarray(path, jnp.float32), carry)
         return jax.tree.map(lambda x: np.asarray(x).reshape(lead + x.shape[1:]), metrics)

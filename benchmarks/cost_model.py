@@ -1,0 +1,94 @@
+"""Cost model: seconds per generation against population and against the number of modules
+(a straight chain of 2 ... 18 modules, like the thread). Writes JSON and a PNG.
+
+  python benchmarks/cost_model.py --modules 2 4 8 12 18 --pops 40 --backends cpu --out DIR
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+import jax
+import throughput  # noqa: E402  (same folder)
+
+import mtran_jax  # noqa: F401
+from mtran_jax import episode, genome, mjcf, morphology, settings
+
+
+def chain(n: int) -> morphology.Morphology:
+    mods = [{"name": f"m{i}", "active": [2 * i, 0, 0], "passive": [2 * i + 1, 0, 0], "axis": "y"} for i in range(n)]
+    return morphology.parse({"name": f"chain_{n}", "modules": mods})
+
+
+def plot(path: Path, rows: list[dict], device: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
+    for backend in sorted({r["backend"] for r in rows}):
+        for pop in sorted({r["population"] for r in rows}):
+            sel = [r for r in rows if r["backend"] == backend and r["population"] == pop]
+            ax.plot(
+                [r["modules"] for r in sel],
+                [r["s_per_generation_15s"] for r in sel],
+                "o-",
+                label=f"{backend}, population {pop}",
+            )
+    ax.set_xlabel("modules in a chain")
+    ax.set_ylabel("s per generation (15 s episodes)")
+    ax.set_title(f"cost model ({device})", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--modules", nargs="+", type=int, default=[2, 4, 8, 12, 18])
+    ap.add_argument("--pops", nargs="+", type=int, default=[40])
+    ap.add_argument("--backends", nargs="+", default=["cpu"], choices=["cpu", "mjx"])
+    ap.add_argument("--seconds", type=float, default=1.5)
+    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/cost_model"))
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    cfg = settings.override(settings.defaults(), {"episode.seconds": args.seconds})
+    host = throughput.host_info()
+    rows = []
+    for n in args.modules:
+        morph = chain(n)
+        mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+        ep = episode.make_episode(mjm, morph, cfg)
+        for pop_size in args.pops:
+            pop = genome.population(jax.random.PRNGKey(0), pop_size, morph.num, cfg)
+            for backend in args.backends:
+                if backend == "cpu":
+                    r = throughput.time_cpu(mjm, ep, pop, os.cpu_count())
+                else:
+                    r = throughput.time_mjx(mjm, ep, pop, 2)
+                steps = pop_size * ep.n_ctrl * ep.n_sub
+                rows.append(
+                    {
+                        "modules": n,
+                        "population": pop_size,
+                        "backend": backend,
+                        "run_s": r["run_s"],
+                        "steps_per_s": steps / r["run_s"],
+                        "s_per_generation_15s": r["run_s"] * 15 / args.seconds,
+                    }
+                )
+                print(json.dumps(rows[-1]), flush=True)
+    (args.out / "cost_model.json").write_text(
+        json.dumps({"host": host, "seconds_timed": args.seconds, "rows": rows}, indent=1)
+    )
+    plot(args.out / "cost_model.png", rows, f"{host['device']}, {host['cores']} cores")
+
+
+if __name__ == "__main__":
+    main()
