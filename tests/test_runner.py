@@ -112,3 +112,21 @@ def test_outputs_of_a_finished_run(tmp_path):
     best = json.loads((tmp_path / "o" / "best.json").read_text())
     assert len(best["genome"]["weights"]) == 4 and "settings" in best
     shutil.rmtree(tmp_path / "o")
+
+
+def test_stop_when_the_mean_fitness_is_constant():
+    from mtran_jax.runner import _stopped
+
+    cfg = settings.defaults()  # tolerance 0.1% over a window of 10 generations
+    flat = [{"mean": 100.0 + 0.01 * (i % 2)} for i in range(12)]
+    rising = [{"mean": 100.0 + i} for i in range(12)]
+    assert _stopped(flat, cfg) and not _stopped(rising, cfg) and not _stopped(flat[:9], cfg)
+    assert not _stopped(flat, settings.override(cfg, {"ga.stop_tolerance": 0.0}))
+
+
+def test_a_run_stops_on_the_criterion_and_can_be_extended(tmp_path):
+    cfg = tiny(**{"ga.stop_tolerance": 100.0, "ga.stop_window": 2})
+    r = evolve("two_module", tmp_path / "s", cfg, backend="cpu", outputs=False)
+    assert len(r.history[0]) == 2 and r.stopped[0] == "mean fitness constant at generation 2"
+    more = evolve(resume=tmp_path / "s", generations=3, outputs=False)
+    assert [h["generation"] for h in more.history[0]] == [1, 2, 3]
