@@ -212,7 +212,7 @@ def cmd_evolve(args) -> int:
                 args.generations = DEFAULT_JOB["ga.generations"]
             print(
                 f"mtran evolve: the embedded default: {config}, population {args.population or 150}, "
-                f"{args.generations or 150} generations of 15 s episodes (about 4 minutes on a 2-core CPU); "
+                f"{args.generations or 150} generations of 15 s episodes (about 3 minutes on a 2-core CPU); "
                 "--paper for Table I in full",
                 file=sys.stderr,
             )
