@@ -20,3 +20,16 @@ def test_benchmark_runs_end_to_end_at_a_tiny_size(tmp_path):
         for k in ("run_s", "steps_per_s", "s_per_generation_15s"):
             assert math.isfinite(row[side][k]) and row[side][k] > 0
     assert row["mjx"]["compile_s"] > 0 and math.isfinite(row["mjx_over_cpu"])
+
+
+def test_cost_model_and_plot_run_at_a_tiny_size(tmp_path):
+    import cost_model
+    import plot_throughput
+
+    cost_model.main(["--modules", "2", "3", "--pops", "4", "--seconds", "0.15", "--out", str(tmp_path)])
+    d = json.loads((tmp_path / "cost_model.json").read_text())
+    assert [r["modules"] for r in d["rows"]] == [2, 3] and all(r["steps_per_s"] > 0 for r in d["rows"])
+    assert (tmp_path / "cost_model.png").exists()
+    src = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "h100_2026-12-12" / "four_legged.json"
+    plot_throughput.main([str(src), "--out", str(tmp_path / "t.png")])
+    assert (tmp_path / "t.png").stat().st_size > 1000
