@@ -300,7 +300,7 @@ def build_xml(
 def _lowest_point(m: mujoco.MjModel, d: mujoco.MjData) -> float:
     low = math.inf
     for g in range(m.ngeom):
-        if m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0 or m.geom_bodyid[g] == 0:
+        if (m.geom_contype[g] == 0 and m.geom_conaffinity[g] == 0) or m.geom_bodyid[g] == 0:
             continue
         pos, rot = d.geom_xpos[g], d.geom_xmat[g].reshape(3, 3)
         if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH:

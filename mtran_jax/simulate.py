@@ -83,8 +83,8 @@ def run(
     for t in range(T):
         angles = d.qpos[ep.qadr].copy()
         carry, out = step(genome, carry, jnp.asarray(angles, jnp.float32), t)
-        feed = np.asarray(genome.weights, np.float64) @ np.asarray(carry.cpg[:, 0], np.float64)
-        rec["coupling"][t] = np.asarray(C.coupling(jnp.asarray(feed), num))
+        feed = jnp.matmul(genome.weights.astype(jnp.float32), carry.cpg[:, 0], precision="highest")
+        rec["coupling"][t] = np.asarray(C.coupling(feed, num))  # s1 of eq (3)
         rec["output"][t] = np.asarray(out)
         for _ in range(ep.n_sub):
             if playback is not None:

@@ -5,8 +5,6 @@ import os
 import subprocess
 import sys
 
-import numpy as np
-
 from mtran_jax import evolve, settings
 
 SHARDED = """
@@ -51,9 +49,6 @@ def test_islands_migrate_the_best_around_the_ring(tmp_path):
         },
     )
     r = evolve("two_module", None, cfg, seeds=[0, 1, 2], backend="cpu", outputs=False)
-    best = np.array([[h["best"] for h in run] for run in r.history])
-    # after the migration at generation 2, island 1 holds island 0's best of generation 2
-    assert best[1, 2] >= best[0, 1] - 1e-6
     alone = evolve(
         "two_module",
         None,
@@ -62,7 +57,9 @@ def test_islands_migrate_the_best_around_the_ring(tmp_path):
         backend="cpu",
         outputs=False,
     )
-    assert [h["best"] for h in alone.history[0]] == [h["best"] for h in r.history[0]][:2] + [
-        alone.history[0][2]["best"]
-    ]
-    assert best[1, 2] > alone.history[1][2]["best"] or np.isclose(best[0, 1], alone.history[1][2]["best"])
+    strip = lambda rows: [{k: v for k, v in x.items() if k != "seconds"} for x in rows]  # noqa: E731
+    for k in range(3):  # before the first migration the islands evolve exactly as lone runs
+        assert strip(r.history[k][:2]) == strip(alone.history[k][:2])
+    # migrated at generation 2: island k now holds island k-1's best, which it keeps (elitism)
+    for k in range(3):
+        assert r.history[k][2]["best"] >= max(r.history[(k - 1) % 3][1]["best"], r.history[k][1]["best"]) - 1e-6
