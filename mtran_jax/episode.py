@@ -40,6 +40,8 @@ class Episode:
     ctrl_limit: float
     servo_kp: float  # playback position servo, per rad
     servo_kd: float  # per rad/s
+    unroll: int = 1  # MJX: control steps per loop iteration of the episode scan (speed only)
+    unroll_substeps: bool = False  # MJX: the physics substeps of a control step as straight-line code
 
     @property
     def seconds(self) -> float:
@@ -70,6 +72,8 @@ def make_episode(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> Episo
         ctrl_limit=mot["ctrl_limit"],
         servo_kp=mot["servo_kp"],
         servo_kd=mot["servo_kd"],
+        unroll=cfg["physics"]["unroll"],
+        unroll_substeps=cfg["physics"]["unroll_substeps"],
     )
 
 

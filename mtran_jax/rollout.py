@@ -26,14 +26,14 @@ from .genome import Genome
 
 
 def initial_data(mjm: mujoco.MjModel, mx: mjx.Model) -> mjx.Data:
-    d = mjx.make_data(mjm)
+    d = mjx.make_data(mjm, device=jax.local_devices()[0])
     d = d.replace(qpos=jnp.asarray(mjm.key("init").qpos, d.qpos.dtype))
     return mjx.forward(mx, d)
 
 
 def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode):
     """episode(genome) -> Metrics of one individual."""
-    mx = mjx.put_model(mjm)
+    mx = mjx.put_model(mjm, device=jax.local_devices()[0])  # MJX's default is jax.devices()[0], maybe remote
     d0 = initial_data(mjm, mx)
     qadr, dadr = jnp.asarray(ep.qadr), jnp.asarray(ep.dadr)
     com_adr = int(mjm.sensor("com").adr[0])
@@ -48,7 +48,9 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode):
         def control_step(c, t):
             d, carry = c
             carry, ctrl = E.control(ep, genome, carry, d.qpos[qadr], t)
-            (d, loss), _ = jax.lax.scan(substep, (d.replace(ctrl=ctrl), carry.loss), None, length=ep.n_sub)
+            (d, loss), _ = jax.lax.scan(
+                substep, (d.replace(ctrl=ctrl), carry.loss), None, length=ep.n_sub, unroll=ep.unroll_substeps
+            )
             com = d.sensordata[com_adr : com_adr + 3]
             valid = carry.valid & E.within_bounds(ep, d.qpos, d.qvel, com)
             d = jax.tree.map(lambda x, x0: jnp.where(valid, x, x0), d, d0)  # a failed one idles
@@ -56,7 +58,7 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode):
             return (d, carry), com[:2]
 
         carry0 = E.start(ep, genome)
-        (_, carry), path = jax.lax.scan(control_step, (d0, carry0), jnp.arange(ep.n_ctrl))
+        (_, carry), path = jax.lax.scan(control_step, (d0, carry0), jnp.arange(ep.n_ctrl), unroll=ep.unroll)
         path = jnp.concatenate([d0.sensordata[com_adr : com_adr + 2][None], path])
         return E.finish(ep, path, carry)
 

@@ -94,14 +94,30 @@ def override(tree: Settings, pairs: dict[str, Any] | list[str]) -> Settings:
     return out
 
 
+def presets() -> list[str]:
+    """Names of the settings presets shipped in the package (``--settings NAME``)."""
+    folder = resources.files("mtran_jax").joinpath("settings_presets")
+    return sorted(p.name[: -len(".json")] for p in folder.iterdir() if p.name.endswith(".json"))
+
+
 def from_file(path: str | Path, base: Settings | None = None) -> Settings:
-    """Reads a (partial) settings tree from JSON, on top of ``base`` (default: defaults)."""
+    """Reads a (partial) settings tree from JSON, on top of ``base`` (default: defaults).
+
+    ``path`` is a file, or the name of a shipped preset (``calibrated``). Keys starting with
+    ``_`` are comments.
+    """
     try:
-        data = json.loads(Path(path).read_text())
+        if not Path(path).exists() and str(path) in presets():
+            text = resources.files("mtran_jax").joinpath("settings_presets", f"{path}.json").read_text()
+        else:
+            text = Path(path).read_text()
+        data = json.loads(text)
     except FileNotFoundError:
-        raise MtranError(f"settings file {path}: not found") from None
+        raise MtranError(f"settings file {path}: not found (shipped presets: {', '.join(presets())})") from None
     except json.JSONDecodeError as e:
         raise MtranError(f"settings file {path}: invalid JSON at line {e.lineno}: {e.msg}") from None
+    if isinstance(data, dict):
+        data = {k: v for k, v in data.items() if not k.startswith("_")}
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
         raise MtranError(f"settings file {path}: expected {{namespace: {{key: value}}}}")
     flat = {f"{ns}.{k}": v for ns, d in data.items() for k, v in d.items()}
@@ -127,6 +143,7 @@ def validate(tree: Settings) -> None:
         (tree["cpg"]["tau"] > 0 and tree["cpg"]["tau_prime"] > 0, "cpg.tau", "must be positive"),
         (tree["motor"]["no_load_speed"] > 0, "motor.no_load_speed", "must be positive"),
         (tree["physics"]["iterations"] >= 1, "physics.iterations", "must be at least 1"),
+        (tree["physics"]["unroll"] >= 1, "physics.unroll", "must be at least 1"),
         (tree["run"]["runs"] >= 1, "run.runs", "must be at least 1"),
         (tree["run"]["checkpoint_every"] >= 1, "run.checkpoint_every", "must be at least 1"),
         (tree["run"]["devices"] >= 0, "run.devices", "must not be negative (0: all local devices)"),

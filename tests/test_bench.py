@@ -33,3 +33,30 @@ def test_cost_model_and_plot_run_at_a_tiny_size(tmp_path):
     src = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "h100_2026-12-12" / "four_legged.json"
     plot_throughput.main([str(src), "--out", str(tmp_path / "t.png")])
     assert (tmp_path / "t.png").stat().st_size > 1000
+
+
+def test_seeds_batch_benchmark_runs_at_a_tiny_size(tmp_path):
+    import seeds_batch
+
+    out = tmp_path / "s.json"
+    seeds_batch.main(
+        [
+            "--config",
+            "two_module",
+            "--seeds",
+            "2",
+            "--population",
+            "6",
+            "--generations",
+            "2",
+            "--seconds",
+            "0.3",
+            "--backend",
+            "cpu",
+            "--out",
+            str(out),
+        ]
+    )
+    d = json.loads(out.read_text())
+    assert d["batch"]["seeds"] == 2 and len(d["batch"]["seconds"]) == 2
+    assert math.isfinite(d["speedup"]) and d["speedup"] > 0

@@ -1,0 +1,74 @@
+"""Many GA runs in one batch against the same runs one after the other (issue 7).
+
+Evolves ``--seeds`` runs together (``mtran evolve --seeds``; one batch of seeds x population) and
+one run alone, each for ``--generations`` generations, and compares the steady time per
+generation: speed-up = seeds x (time of one run) / (time of the batch). The first generation
+holds the compilation and is reported apart. The sequential side is measured on one run and
+multiplied by the number of seeds (the runs are the same program on the same shapes); said so in
+the JSON.
+
+  python benchmarks/seeds_batch.py --config four_legged --seeds 10 --generations 3 --out seeds.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+from throughput import host_info
+
+import mtran_jax  # noqa: F401  (process defaults first)
+from mtran_jax import evolve, settings
+
+
+def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
+    r = evolve(config, None, cfg, seeds=seeds, backend=backend, outputs=False)
+    secs = [h["seconds"] for h in r.history[0]]
+    steady = float(np.median(secs[1:])) if len(secs) > 1 else float(secs[0])
+    return {"seeds": len(seeds), "first_generation_s": secs[0], "steady_s_per_generation": steady, "seconds": secs}
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="four_legged")
+    ap.add_argument("--seeds", type=int, default=10, help="number of runs in the batch")
+    ap.add_argument("--population", type=int, default=150)
+    ap.add_argument("--generations", type=int, default=3)
+    ap.add_argument("--seconds", type=float, default=15.0, help="episode length")
+    ap.add_argument("--backend", default="auto")
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    cfg = settings.override(
+        settings.defaults(),
+        {
+            "ga.population": args.population,
+            "ga.generations": args.generations,
+            "episode.seconds": args.seconds,
+            "ga.stop_tolerance": 0.0,  # time every generation asked for
+        },
+    )
+    one = timed(args.config, cfg, [0], args.backend)
+    print(json.dumps({"one_run": one}), flush=True)
+    batch = timed(args.config, cfg, list(range(args.seeds)), args.backend)
+    sequential = args.seeds * one["steady_s_per_generation"]
+    result = {
+        "host": host_info(),
+        "config": args.config,
+        "population": args.population,
+        "episode_seconds": args.seconds,
+        "one_run": one,
+        "batch": batch,
+        "sequential_s_per_generation": sequential,
+        "sequential_note": f"one run's steady time x {args.seeds} (identical programs)",
+        "speedup": sequential / batch["steady_s_per_generation"],
+    }
+    print(json.dumps({k: v for k, v in result.items() if k != "host"}), flush=True)
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(result, f, indent=1)
+    return result
+
+
+if __name__ == "__main__":
+    main()
