@@ -66,6 +66,7 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     pairs = [
@@ -74,7 +75,8 @@ def main(argv=None):
         f"episode.seconds={args.seconds}",
         *args.set,
     ]
-    cfg = settings.override(settings.defaults(), pairs)
+    base = settings.from_file(args.settings) if args.settings else settings.defaults()
+    cfg = settings.override(base, pairs)
     seeds = seeds_of(args.seeds)
     results, rows = {}, []
     for name in args.configs:
@@ -107,7 +109,7 @@ def main(argv=None):
         )
         print(json.dumps(rows[-1]), flush=True)
     plot(args.out / "fig8_fitness.png", results)
-    doc = {"settings": pairs, "backend": args.backend, "rows": rows}
+    doc = {"settings_preset": args.settings, "settings": pairs, "backend": args.backend, "rows": rows}
     wheel_best = max(rows, key=lambda r: r["best_fitness"])["config"] == "wheel" if "wheel" in args.configs else None
     doc["claims"] = {
         "every configuration moves (best speed > 1 cm/s)": all(r["speed_cm_s"] > 1 for r in rows),

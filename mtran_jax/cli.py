@@ -183,8 +183,12 @@ def cmd_simulate(args) -> int:
 
 
 def cmd_evolve(args) -> int:
+    from . import distributed
     from . import runner as evolve
 
+    if args.distributed or distributed.requested(args.coordinator):
+        distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+        args.quiet = args.quiet or not distributed.is_primary()
     if args.resume:
         cfg = None
         if args.set or args.settings or args.population or args.seed is not None or args.paper or args.seconds:
@@ -234,7 +238,7 @@ def cmd_evolve(args) -> int:
             progress=not args.quiet,
             log=lambda s: print(s, file=sys.stderr),
         )
-    for b in res.best:
+    for b in res.best if distributed.is_primary() else []:
         print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))
     return 0
 
@@ -253,7 +257,9 @@ def cmd_bench(args) -> int:
 def _common(p, settings=True):
     if settings:
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a setting, e.g. cpg.k=8")
-        p.add_argument("--settings", metavar="FILE", help="a JSON settings file (namespaced keys)")
+        p.add_argument(
+            "--settings", metavar="FILE", help="a JSON settings file (namespaced keys) or a shipped preset: calibrated"
+        )
         p.add_argument("--terrain", choices=["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"])
 
 
@@ -298,6 +304,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--optimizer", choices=["ga", "es"])
     p.add_argument("--force", action="store_true", help="replace a run already in --out")
     p.add_argument("--quiet", action="store_true")
+    g = p.add_argument_group("several processes / hosts (jax.distributed; or JAX_COORDINATOR_ADDRESS etc.)")
+    g.add_argument("--distributed", action="store_true", help="join with JAX's cluster detection (Slurm, Open MPI)")
+    g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0")
+    g.add_argument("--num-processes", type=int, metavar="N")
+    g.add_argument("--process-id", type=int, metavar="I")
     _common(p)
     p.set_defaults(func=cmd_evolve)
     p = sub.add_parser("bench", help="throughput benchmark (benchmarks/throughput.py options)", add_help=False)

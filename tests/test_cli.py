@@ -22,6 +22,7 @@ BAD = [
     (["evolve", "two_module", "--out", "/proc/forbidden"], "not writable"),
     (["evolve", "--resume", "/nonexistent/run"], "not a run folder"),
     (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
+    (["evolve", "two_module", "--settings", "calibratd"], "shipped presets: calibrated"),
 ]
 
 
@@ -89,3 +90,15 @@ def test_evolve_then_resume_from_the_command_line(tmp_path):
     assert cli.main(["evolve", "--resume", str(out), "--generations", "4", "--set", "run.devices=1", "--quiet"]) == 0
     rc, _, err = mtran("evolve", "--resume", str(out), "--set", "ga.s_rate=0.5")
     assert rc == 2 and "ga.s_rate" in err and len(err.strip().splitlines()) == 1
+
+
+def test_the_calibrated_settings_preset_changes_only_the_motor(tmp_path):
+    from mtran_jax import settings
+
+    base, cal = settings.defaults(), settings.from_file("calibrated")
+    changed = {f"{ns}.{k}" for ns in base for k in base[ns] if base[ns][k] != cal[ns][k]}
+    assert changed == {"motor.no_load_speed"} and cal["motor"]["no_load_speed"] == pytest.approx(3.14159265)
+    xml = tmp_path / "m.xml"
+    assert cli.main(["export-mjcf", "two_module", "--settings", "calibrated", "--out", str(xml)]) == 0
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    assert m.actuator_biasprm[0, 2] == pytest.approx(-1.9 / 3.14159265, rel=1e-5)  # tau = Ts u - (Ts/w0) omega

@@ -49,6 +49,32 @@ def test_fig8_tables_runs_at_a_tiny_size(tmp_path):
     assert d["rows"][0]["config"] == "thread" and (tmp_path / "fig8_fitness.png").exists()
 
 
+def test_motor_calibration_runs_at_a_tiny_size(tmp_path):
+    import motor_calibration
+
+    doc = motor_calibration.main(
+        [
+            "--out",
+            str(tmp_path),
+            "--configs",
+            "thread",
+            "--variants",
+            "table_iii",
+            "w0_pi",
+            "--seeds",
+            "0",
+            "--population",
+            "6",
+            "--generations",
+            "2",
+            "--seconds",
+            "0.45",
+        ]
+    )
+    assert [r["variant"] for r in doc["rows"]] == ["table_iii", "w0_pi"]
+    assert (tmp_path / "motor_calibration.md").read_text().count("thread") == 2
+
+
 def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
     """§IV-C: joint angles recorded every 15 ms, replayed by the position servo, same ground."""
     import numpy as np
