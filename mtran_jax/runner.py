@@ -22,7 +22,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from . import checkpoint, episode, fitness, mjcf, morphology, optimizers
+from . import checkpoint, distributed, episode, fitness, mjcf, morphology, optimizers
 from . import settings as S
 from .errors import MtranError
 from .genome import Genome
@@ -73,8 +73,12 @@ def make_evaluator(backend: str, mjm, ep, devices: int = 0):
     if backend == "mjx":
         from . import rollout
 
+        if jax.process_count() > 1:  # one global mesh over the devices of every process
+            return rollout.make_evaluator(mjm, ep, jax.devices()), None
         local = jax.local_devices()
         return rollout.make_evaluator(mjm, ep, local[: devices or len(local)]), None
+    if jax.process_count() > 1:
+        raise MtranError("a multi-process run needs --backend mjx (the cpu backend runs on one host)")
     from . import cpu_backend
 
     ev = cpu_backend.CpuEvaluator(mjm, ep)
@@ -138,12 +142,12 @@ def make_step(opt: optimizers.Optimizer, evaluate, backend: str, island: tuple[i
 
     if backend == "mjx":
 
-        @jax.jit
         def step(state):
             pop = ask(state.opt)
             return after(state, pop, evaluate(pop))
 
-        return step
+        # several processes: the bookkeeping comes back whole on every one (XLA gathers it)
+        return jax.jit(step, out_shardings=distributed.replicated()) if jax.process_count() > 1 else jax.jit(step)
     ask_j, after_j = jax.jit(ask), jax.jit(after)
 
     def step(state):
@@ -281,7 +285,8 @@ def evolve(
         optimizer = optimizer or cfg["run"]["optimizer"]
         if out is not None:
             out = Path(out)
-            _prepare_out(out, force)
+            if distributed.is_primary():
+                _prepare_out(out, force)
     morph = morphology.parse(config_data, str(config_data.get("name", config)))
     where = "MJX on " + jax.default_backend().upper() if backend == "mjx" else "MuJoCo C on all CPU cores"
     log(f"mtran evolve: {morph.name}, backend {backend} ({where}), {optimizer}, output {out}")
@@ -291,12 +296,13 @@ def evolve(
     evaluate, closer = make_evaluator(backend, mjm, ep, cfg["run"]["devices"])
     island = (cfg["island"]["interval"], cfg["island"]["migrants"]) if len(seeds) > 1 else (0, 0)
     step = make_step(opt, evaluate, backend, island)
-    state = init_state(opt, seeds, morph.num)
+    state = distributed.replicate(init_state(opt, seeds, morph.num))
     history: list[list[dict]] = [[] for _ in seeds]
     ckpt = None
     if out is not None:
         frozen = _frozen(config_data, cfg, seeds, backend, optimizer)
-        (out / "config.json").write_text(json.dumps(frozen, indent=1))
+        if distributed.is_primary():
+            (out / "config.json").write_text(json.dumps(frozen, indent=1))
         ckpt = checkpoint.Checkpoints(
             out / "checkpoints", cfg["run"]["checkpoint_every"], cfg["run"]["keep_checkpoints"]
         )
@@ -304,13 +310,12 @@ def evolve(
             gen, restored, meta, warnings = ckpt.restore(state)
             for w in warnings:
                 log(f"warning: {w}")
-            state = jax.tree.map(jnp.asarray, restored)
-            state = state._replace(active=jnp.asarray(meta["active"], bool))
+            state = distributed.replicate(restored._replace(active=np.asarray(meta["active"], bool)))
             history = meta["history"]
             log(f"resumed {out} at generation {gen}")
     total = cfg["ga"]["generations"]
     if resume is not None and not bool(np.any(np.asarray(state.active))) and int(state.generation) < total:
-        state = state._replace(active=jnp.ones_like(state.active))  # extending a stopped run
+        state = state._replace(active=distributed.replicate(np.ones(len(seeds), bool)))  # extending a stopped run
     bar = _Progress(total, progress)
     stopped = ["generations" for _ in seeds]
     try:
@@ -331,9 +336,10 @@ def evolve(
                 if _stopped(history[r], cfg):
                     active[r] = False
                     stopped[r] = f"mean fitness constant at generation {gen}"
-            state = state._replace(active=jnp.asarray(active))
+            state = state._replace(active=distributed.replicate(active))
             if out is not None:
-                _write_metrics(out, seeds, history)
+                if distributed.is_primary():
+                    _write_metrics(out, seeds, history)
                 ckpt.save(gen, state, {"generation": gen, "history": history, "active": active.tolist()})
             bar.update(
                 gen, max(h[-1]["best"] for h in history if h), float(np.mean([h[-1]["mean"] for h in history if h]))
@@ -350,7 +356,7 @@ def evolve(
         h = history[r][-1] if history[r] else {}
         best.append({"seed": seeds[r], "fitness": float(state.best_fitness[r]), "genome": g, "last": h})
     result = Result(out, history, best, stopped)
-    if out is not None and outputs:
+    if out is not None and outputs and distributed.is_primary():
         from . import report
 
         report.write_run(out, morph, cfg, result, log)

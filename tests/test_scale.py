@@ -2,6 +2,7 @@
 
 import json
 import os
+import socket
 import subprocess
 import sys
 
@@ -20,21 +21,86 @@ print(json.dumps({"four": four.history, "one": one.history}))
 """
 
 
-def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
-    env = dict(os.environ, XLA_FLAGS="--xla_cpu_use_fusion_emitters=false --xla_force_host_platform_device_count=4")
+def forced_cpu_devices(n: int) -> dict:
+    env = dict(os.environ, XLA_FLAGS=f"--xla_cpu_use_fusion_emitters=false --xla_force_host_platform_device_count={n}")
     env.pop("JAX_PLATFORMS", None)
+    return env
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
     out = tmp_path / "sharded"
-    p = subprocess.run([sys.executable, "-c", SHARDED, str(out)], env=env, capture_output=True, text=True, timeout=900)
+    two_hosts = tmp_path / "two_processes"
+    # the same evolution as two processes ("hosts") of 2 devices each, through jax.distributed:
+    # process 0 from the options, process 1 from the environment variables
+    port = free_port()
+    cmd = [
+        sys.executable,
+        "-m",
+        "mtran_jax.cli",
+        "evolve",
+        "two_module",
+        "--backend",
+        "mjx",
+        "--population",
+        "8",
+        "--generations",
+        "2",
+        "--seconds",
+        "0.45",
+        "--set",
+        "ga.stop_tolerance=0",
+        "--out",
+        str(two_hosts),
+        "--quiet",
+    ]
+    procs = [
+        subprocess.Popen(
+            [*cmd, "--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id", "0"],
+            env=forced_cpu_devices(2),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        ),
+        subprocess.Popen(
+            cmd,
+            env=forced_cpu_devices(2)
+            | {"JAX_COORDINATOR_ADDRESS": f"localhost:{port}", "JAX_NUM_PROCESSES": "2", "JAX_PROCESS_ID": "1"},
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        ),
+    ]
+    p = subprocess.run(
+        [sys.executable, "-c", SHARDED, str(out)],
+        env=forced_cpu_devices(4),
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert p.returncode == 0, p.stderr[-2000:]
     h = json.loads(p.stdout.strip().splitlines()[-1])
+    for q in procs:
+        _, err = q.communicate(timeout=900)
+        assert q.returncode == 0, err[-2000:]
+    hosts = [json.loads(line) for line in (two_hosts / "metrics.jsonl").read_text().splitlines()]
+    strip = lambda rows: [{k: v for k, v in x.items() if k != "seconds"} for x in rows]  # noqa: E731
+    assert strip(hosts) == strip(h["four"][0])  # same 4 devices, same per-device batch: identical
     for a, b in zip(h["four"][0], h["one"][0], strict=True):  # XLA may reorder float sums: 1e-4 relative
         for k in ("best", "mean", "length", "loss"):
             assert abs(a[k] - b[k]) <= 1e-4 * max(1.0, abs(b[k])), (k, a[k], b[k])
     # this process has one device: the checkpoint written with four restores here and goes on
     r = evolve(resume=out, generations=3, outputs=False)
     assert [x["generation"] for x in r.history[0]] == [1, 2, 3]
-    strip = lambda rows: [{k: v for k, v in x.items() if k != "seconds"} for x in rows]  # noqa: E731
     assert strip(r.history[0][:2]) == strip(h["four"][0])
+    # and the checkpoint the two processes wrote together restores in this one process
+    r2 = evolve(resume=two_hosts, generations=3, outputs=False)
+    assert strip(r2.history[0][:2]) == strip(hosts) and len(r2.history[0]) == 3
 
 
 def test_islands_migrate_the_best_around_the_ring(tmp_path):
