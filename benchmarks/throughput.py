@@ -60,8 +60,9 @@ def setup(config: str, cfg):
     return morph, mjm, episode.make_episode(mjm, morph, cfg)
 
 
-def time_mjx(mjm, ep, pop, repeats: int) -> dict:
-    ev = rollout.make_evaluator(mjm, ep)
+def time_mjx(mjm, ep, pop, repeats: int, devices: int = 0) -> dict:
+    local = jax.local_devices()
+    ev = rollout.make_evaluator(mjm, ep, local[: devices or len(local)])
     t0 = time.perf_counter()
     compiled = ev.lower(pop).compile()
     compile_s = time.perf_counter() - t0
@@ -108,6 +109,9 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-mjx", action="store_true")
     ap.add_argument("--single-thread", action="store_true", help="also time the CPU backend on one thread")
     ap.add_argument("--cache-dir", default=None, help="JAX persistent compilation cache (time a 2nd run from it)")
+    ap.add_argument(
+        "--devices", nargs="+", type=int, default=[0], help="local devices MJX shards over, one row each (0: all)"
+    )
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     if args.cache_dir:
@@ -135,15 +139,17 @@ def main(argv=None) -> dict:
             pop = genome.population(jax.random.key(n), n, morph.num, cfg)
             row = {"config": config, "modules": len(morph.modules), "population": n}
             if not args.no_mjx and n in args.pops:
-                try:
-                    r = time_mjx(mjm, ep, pop, args.repeats)
-                except Exception as e:  # out of memory at large batches: report where it stops
-                    r = {"error": f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"}
-                if "run_s" in r:
-                    r["steps_per_s"] = n * steps_per / r["run_s"]
-                    r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
-                    r["peak_mib"] = peak_memory()
-                row["mjx"] = r
+                for ndev in args.devices:
+                    try:
+                        r = time_mjx(mjm, ep, pop, args.repeats, ndev)
+                    except Exception as e:  # out of memory at large batches: report where it stops
+                        r = {"error": f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"}
+                    if "run_s" in r:
+                        r["steps_per_s"] = n * steps_per / r["run_s"]
+                        r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
+                        r["peak_mib"] = peak_memory()
+                    r["devices"] = ndev or jax.local_device_count()
+                    row["mjx" if ndev == args.devices[0] else f"mjx_{r['devices']}dev"] = r
             if n in (args.cpu_pops if args.cpu_pops is not None else args.pops):
                 r = time_cpu(mjm, ep, pop, os.cpu_count(), args.repeats)
                 r["steps_per_s"] = n * steps_per / r["run_s"]

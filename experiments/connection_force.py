@@ -26,12 +26,16 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path("experiments/results/wheel_force"))
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--terrains", nargs="+", default=["normal", "slope_up", "slope_down"])
+    ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     best = json.loads(args.best.read_text())
     rows, recorded = [], None
     for terrain in args.terrains:
-        cfg = settings.override(settings.defaults(), {"episode.seconds": args.seconds, "physics.terrain": terrain})
+        cfg = settings.override(
+            settings.from_file(args.settings) if args.settings else settings.defaults(),
+            {"episode.seconds": args.seconds, "physics.terrain": terrain},
+        )
         morph = morphology.load(best["configuration"])
         mjm = mjcf.build_model(morph, cfg)
         ep = episode.make_episode(mjm, morph, cfg)

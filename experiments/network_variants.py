@@ -27,6 +27,7 @@ def main(argv=None):
     ap.add_argument("--generations", type=int, default=150)
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--backend", default="auto")
+    ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     a, _, b = args.seeds.partition("-")
@@ -34,7 +35,9 @@ def main(argv=None):
     base = {"ga.population": args.population, "ga.generations": args.generations, "episode.seconds": args.seconds}
     rows = []
     for label, pairs in VARIANTS.items():
-        cfg = settings.override(settings.defaults(), {**base, **pairs})
+        cfg = settings.override(
+            settings.from_file(args.settings) if args.settings else settings.defaults(), {**base, **pairs}
+        )
         name = label.split()[0]
         r = evolve(args.config, args.out / name, cfg, seeds=seeds, backend=args.backend, force=True, outputs=False)
         best = [b["fitness"] for b in r.best]
@@ -50,7 +53,7 @@ def main(argv=None):
             }
         )
         print(json.dumps(rows[-1]), flush=True)
-    doc = {"config": args.config, "seeds": seeds, "settings": base, "rows": rows}
+    doc = {"config": args.config, "seeds": seeds, "settings_preset": args.settings, "settings": base, "rows": rows}
     (args.out / "network_variants.json").write_text(json.dumps(doc, indent=1))
     lines = ["| variant | best fitness per seed | mean | best speed per seed (cm/s) |", "|---|---|---|---|"]
     for r in rows:

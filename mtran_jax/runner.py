@@ -188,10 +188,11 @@ def _frozen(config_data: dict, cfg, seeds, backend, optimizer) -> dict:
 
 def _differences(old: dict, new: dict) -> list[str]:
     diffs = []
+    base = S.defaults()  # a key the old run lacks (older version) had its default value
     for ns in new["settings"]:
         for k, v in new["settings"][ns].items():
             key = f"{ns}.{k}"
-            if key not in RESUMABLE and old["settings"].get(ns, {}).get(k) != v:
+            if key not in RESUMABLE and old["settings"].get(ns, {}).get(k, base.get(ns, {}).get(k)) != v:
                 diffs.append(key)
     for key in ("configuration", "seeds", "backend", "optimizer"):
         if old.get(key) != new.get(key):

@@ -77,8 +77,13 @@ def _set(tree: Settings, key: str, value: Any) -> None:
 
 
 def override(tree: Settings, pairs: dict[str, Any] | list[str]) -> Settings:
-    """Returns a copy of ``tree`` with ``{"ns.key": value}`` or ``["ns.key=value"]`` applied."""
+    """Returns a copy of ``tree`` with ``{"ns.key": value}`` or ``["ns.key=value"]`` applied.
+
+    Keys that ``tree`` lacks (a tree saved by an older version) take their default values."""
     out = copy.deepcopy(tree)
+    for ns, d in defaults().items():
+        for k, v in d.items():
+            out.setdefault(ns, {}).setdefault(k, v)
     if isinstance(pairs, list):
         items = []
         for p in pairs:

@@ -11,7 +11,20 @@ def test_benchmark_runs_end_to_end_at_a_tiny_size(tmp_path):
 
     out = tmp_path / "b.json"
     throughput.main(
-        ["--configs", "two_module", "--pops", "4", "--seconds", "0.15", "--repeats", "1", "--out", str(out)]
+        [
+            "--configs",
+            "two_module",
+            "--pops",
+            "4",
+            "--seconds",
+            "0.15",
+            "--repeats",
+            "1",
+            "--devices",
+            "1",
+            "--out",
+            str(out),
+        ]
     )
     d = json.loads(out.read_text())
     assert {"cpu", "cores", "device", "jax", "mujoco"} <= set(d["host"])
@@ -19,7 +32,7 @@ def test_benchmark_runs_end_to_end_at_a_tiny_size(tmp_path):
     for side in ("mjx", "cpu"):
         for k in ("run_s", "steps_per_s", "s_per_generation_15s"):
             assert math.isfinite(row[side][k]) and row[side][k] > 0
-    assert row["mjx"]["compile_s"] > 0 and math.isfinite(row["mjx_over_cpu"])
+    assert row["mjx"]["compile_s"] > 0 and math.isfinite(row["mjx_over_cpu"]) and row["mjx"]["devices"] == 1
 
 
 def test_cost_model_and_plot_run_at_a_tiny_size(tmp_path):

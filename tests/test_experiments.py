@@ -75,6 +75,16 @@ def test_motor_calibration_runs_at_a_tiny_size(tmp_path):
     assert (tmp_path / "motor_calibration.md").read_text().count("thread") == 2
 
 
+def test_snapshots_runs_on_a_short_episode(tmp_path):
+    import snapshots
+
+    best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100" / "best.json"
+    doc = snapshots.main(["--best", str(best), "--seconds", "3", "--frames", "2", "--out", str(tmp_path)])
+    r = doc["rows"][0]
+    assert r["configuration"] == "four_legged" and 1 <= r["mean_bodies_on_floor"] <= r["blocks"] + 9
+    assert len(r["frame_times_s"]) == 2 and r["frequency_hz"] > 0
+
+
 def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
     """§IV-C: joint angles recorded every 15 ms, replayed by the position servo, same ground."""
     import numpy as np
