@@ -23,6 +23,10 @@ BAD = [
     (["evolve", "--resume", "/nonexistent/run"], "not a run folder"),
     (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
     (["evolve", "two_module", "--settings", "calibratd"], "shipped presets: calibrated"),
+    (
+        ["evolve", "two_module", "--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "5"],
+        "process id 5 is not in 0..1",
+    ),
 ]
 
 
