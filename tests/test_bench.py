@@ -73,3 +73,10 @@ def test_seeds_batch_benchmark_runs_at_a_tiny_size(tmp_path):
     d = json.loads(out.read_text())
     assert d["batch"]["seeds"] == 2 and len(d["batch"]["seconds"]) == 2
     assert math.isfinite(d["speedup"]) and d["speedup"] > 0
+
+
+def test_seeds_identity_benchmark_on_the_cpu_backend_finds_them_identical():
+    import seeds_identity
+
+    doc = seeds_identity.main(["--backend", "cpu", "--population", "6", "--generations", "2", "--seconds", "0.3"])
+    assert [r["identical"] for r in doc["rows"]] == [True, True]
