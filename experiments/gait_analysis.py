@@ -27,8 +27,8 @@ from mtran_jax import analysis, episode, genome, mjcf, morphology, settings, sim
 TERRAINS = ["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"]
 
 
-def setup(config, seconds, terrain="normal"):
-    cfg = settings.override(settings.defaults(), {"episode.seconds": seconds, "physics.terrain": terrain})
+def setup(config, seconds, terrain="normal", base=None):
+    cfg = settings.override(base or settings.defaults(), {"episode.seconds": seconds, "physics.terrain": terrain})
     morph = morphology.load(config)
     mjm = mjcf.build_model(morph, cfg)
     return morph, mjm, episode.make_episode(mjm, morph, cfg)
@@ -105,10 +105,15 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path("experiments/results/gait_a"))
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--push", type=float, default=30.0, help="N, lateral, 0.2 s, at 1/3 and 2/3 of the episode")
+    ap.add_argument("--settings", default=None, help="settings file or preset (default: those in --best, if any)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     best = json.loads(args.best.read_text())
-    morph, mjm, ep = setup(best["configuration"], args.seconds)
+    if args.settings:
+        tree = settings.from_file(args.settings)
+    else:  # a run's best.json carries the settings it evolved under
+        tree = settings.override(best["settings"], {}) if "settings" in best else None
+    morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)
     g = genome.from_json(best["genome"], morph.num)
     dt = ep.control_dt
     m, base = simulate.run(mjm, ep, g)
@@ -151,7 +156,7 @@ def main(argv=None):
     plots(args.out, morph, base, dt, pert, base)
     rows = []
     for terrain in TERRAINS:
-        morph_t, mjm_t, ep_t = setup(best["configuration"], args.seconds, terrain)
+        morph_t, mjm_t, ep_t = setup(best["configuration"], args.seconds, terrain, tree)
         for mode in ("cpg", "playback"):
             mm, tr = simulate.run(mjm_t, ep_t, g) if mode == "cpg" else simulate.run(mjm_t, ep_t, playback=base.angles)
             hip = tr.angles[half, 6]

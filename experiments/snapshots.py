@@ -55,7 +55,7 @@ def describe(best: Path, base, seconds: float, frames: int, out: Path) -> dict:
     metrics, traj = simulate.run(mjm, ep, g)
     dt = ep.control_dt
     half = slice(len(traj.time) // 2, None)
-    hz = max(analysis.frequency(traj.angles[half, i], dt) for i in range(morph.num))
+    hz = float(np.asarray(metrics.frequency))  # as in the fitness metrics and Table II
     start = len(traj.time) // 2
     cycle = int(round(1.0 / hz / dt)) if hz > 0 else len(traj.time) // 4
     picks = start + np.linspace(0, cycle, frames, endpoint=False).astype(int)
