@@ -22,7 +22,8 @@ print(json.dumps({"four": four.history, "one": one.history}))
 
 
 def forced_cpu_devices(n: int) -> dict:
-    env = dict(os.environ, XLA_FLAGS=f"--xla_cpu_use_fusion_emitters=false --xla_force_host_platform_device_count={n}")
+    flags = os.environ.get("XLA_FLAGS", "")  # what mtran_jax set for this jaxlib, plus n devices
+    env = dict(os.environ, XLA_FLAGS=f"{flags} --xla_force_host_platform_device_count={n}".strip())
     env.pop("JAX_PLATFORMS", None)
     return env
 
