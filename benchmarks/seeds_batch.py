@@ -29,6 +29,19 @@ def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
     return {"seeds": len(seeds), "first_generation_s": secs[0], "steady_s_per_generation": steady, "seconds": secs}
 
 
+def run_settings(population: int, generations: int, seconds: float):
+    """Every generation asked for is run (no stop criterion)."""
+    return settings.override(
+        settings.defaults(),
+        {
+            "ga.population": population,
+            "ga.generations": generations,
+            "episode.seconds": seconds,
+            "ga.stop_tolerance": 0.0,
+        },
+    )
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="four_legged")
@@ -39,15 +52,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    cfg = settings.override(
-        settings.defaults(),
-        {
-            "ga.population": args.population,
-            "ga.generations": args.generations,
-            "episode.seconds": args.seconds,
-            "ga.stop_tolerance": 0.0,  # time every generation asked for
-        },
-    )
+    cfg = run_settings(args.population, args.generations, args.seconds)
     one = timed(args.config, cfg, [0], args.backend)
     print(json.dumps({"one_run": one}), flush=True)
     batch = timed(args.config, cfg, list(range(args.seeds)), args.backend)

@@ -12,8 +12,10 @@ from __future__ import annotations
 import argparse
 import json
 
+from seeds_batch import run_settings
+
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import evolve, settings
+from mtran_jax import evolve
 
 FIELDS = ("best", "mean", "length", "width", "loss", "frequency")
 
@@ -28,15 +30,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--backend", default="mjx")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
-    cfg = settings.override(
-        settings.defaults(),
-        {
-            "episode.seconds": args.seconds,
-            "ga.population": args.population,
-            "ga.generations": args.generations,
-            "ga.stop_tolerance": 0.0,
-        },
-    )
+    cfg = run_settings(args.population, args.generations, args.seconds)
     batch = evolve(args.config, None, cfg, seeds=args.seeds, backend=args.backend, outputs=False)
     rows = []
     for k, seed in enumerate(args.seeds):

@@ -33,8 +33,7 @@ def main(argv=None):
     rows, recorded = [], None
     for terrain in args.terrains:
         cfg = settings.override(
-            settings.from_file(args.settings) if args.settings else settings.defaults(),
-            {"episode.seconds": args.seconds, "physics.terrain": terrain},
+            settings.load(args.settings), {"episode.seconds": args.seconds, "physics.terrain": terrain}
         )
         morph = morphology.load(best["configuration"])
         mjm = mjcf.build_model(morph, cfg)

@@ -75,8 +75,7 @@ def main(argv=None):
         f"episode.seconds={args.seconds}",
         *args.set,
     ]
-    base = settings.from_file(args.settings) if args.settings else settings.defaults()
-    cfg = settings.override(base, pairs)
+    cfg = settings.override(settings.load(args.settings), pairs)
     seeds = seeds_of(args.seeds)
     results, rows = {}, []
     for name in args.configs:

@@ -28,7 +28,7 @@ TERRAINS = ["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"]
 
 
 def setup(config, seconds, terrain="normal", base=None):
-    cfg = settings.override(base or settings.defaults(), {"episode.seconds": seconds, "physics.terrain": terrain})
+    cfg = settings.override(base or settings.load(), {"episode.seconds": seconds, "physics.terrain": terrain})
     morph = morphology.load(config)
     mjm = mjcf.build_model(morph, cfg)
     return morph, mjm, episode.make_episode(mjm, morph, cfg)
@@ -109,10 +109,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     best = json.loads(args.best.read_text())
-    if args.settings:
-        tree = settings.from_file(args.settings)
-    else:  # a run's best.json carries the settings it evolved under
-        tree = settings.override(best["settings"], {}) if "settings" in best else None
+    tree = settings.load(args.settings, best.get("settings"))  # a run's best.json carries its settings
     morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)
     g = genome.from_json(best["genome"], morph.num)
     dt = ep.control_dt

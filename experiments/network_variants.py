@@ -35,9 +35,7 @@ def main(argv=None):
     base = {"ga.population": args.population, "ga.generations": args.generations, "episode.seconds": args.seconds}
     rows = []
     for label, pairs in VARIANTS.items():
-        cfg = settings.override(
-            settings.from_file(args.settings) if args.settings else settings.defaults(), {**base, **pairs}
-        )
+        cfg = settings.override(settings.load(args.settings), {**base, **pairs})
         name = label.split()[0]
         r = evolve(args.config, args.out / name, cfg, seeds=seeds, backend=args.backend, force=True, outputs=False)
         best = [b["fitness"] for b in r.best]

@@ -43,10 +43,9 @@ def floor_contacts(mjm, qpos: np.ndarray) -> np.ndarray:
     return out
 
 
-def describe(best: Path, base, seconds: float, frames: int, out: Path) -> dict:
+def describe(best: Path, path: str | None, seconds: float, frames: int, out: Path) -> dict:
     doc = json.loads(best.read_text())
-    if base is None:  # a run's best.json carries its settings; fig8_tables' does not
-        base = settings.override(doc["settings"], {}) if "settings" in doc else settings.defaults()
+    base = settings.load(path, doc.get("settings"))  # a run's best.json carries its settings; fig8_tables' does not
     cfg = settings.override(base, {"episode.seconds": seconds})
     morph = morphology.load(doc["configuration"])
     mjm = mjcf.build_model(morph, cfg)
@@ -69,7 +68,7 @@ def describe(best: Path, base, seconds: float, frames: int, out: Path) -> dict:
         "fitness": float(np.asarray(metrics.fitness)),
         "speed_cm_s": analysis.speed_cm_s(traj.com, ep.seconds),
         "frequency_hz": hz,
-        "blocks": 2 * len(morph.modules),
+        "bodies": mjm.nbody - 1,  # blocks and links
         "mean_bodies_on_floor": float(contacts.mean()),
         "com_height_range_cm": float(100 * np.ptp(traj.com[half][:, 2])),
         "mean_neighbour_phase_lag_rad": float(np.nanmean(lags)),
@@ -97,8 +96,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", type=Path, default=Path("experiments/results/snapshots"))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    base = settings.from_file(args.settings) if args.settings else None
-    rows = [describe(b, base, args.seconds, args.frames, args.out) for b in args.best]
+    rows = [describe(b, args.settings, args.seconds, args.frames, args.out) for b in args.best]
     doc = {"settings": args.settings, "seconds": args.seconds, "rows": rows}
     (args.out / "snapshots.json").write_text(json.dumps(doc, indent=1))
     for r in rows:

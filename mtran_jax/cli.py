@@ -189,6 +189,7 @@ def cmd_evolve(args) -> int:
     if args.distributed or distributed.requested(args.coordinator):
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         args.quiet = args.quiet or not distributed.is_primary()
+    log = (lambda s: print(s, file=sys.stderr)) if distributed.is_primary() else (lambda s: None)
     if args.resume:
         cfg = None
         if args.set or args.settings or args.population or args.seed is not None or args.paper or args.seconds:
@@ -204,7 +205,7 @@ def cmd_evolve(args) -> int:
             progress=not args.quiet,
             backend=args.backend,
             optimizer=args.optimizer,
-            log=lambda s: print(s, file=sys.stderr),
+            log=log,
         )
     else:
         default = args.config is None
@@ -236,7 +237,7 @@ def cmd_evolve(args) -> int:
             optimizer=args.optimizer,
             force=args.force,
             progress=not args.quiet,
-            log=lambda s: print(s, file=sys.stderr),
+            log=log,
         )
     for b in res.best if distributed.is_primary() else []:
         print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))

@@ -44,7 +44,6 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
         jax.distributed.initialize(coordinator, num_processes, process_id)
     except Exception as e:  # unreachable coordinator, missing values: one line, no traceback
         raise MtranError(f"distributed run: jax.distributed.initialize failed: {str(e).splitlines()[0]}") from None
-    jax.config.update("jax_default_device", jax.local_devices()[0])  # else eager work goes to process 0's device
 
 
 def _int(text: str | None) -> int | None:

@@ -129,6 +129,14 @@ def from_file(path: str | Path, base: Settings | None = None) -> Settings:
     return override(base or defaults(), flat)
 
 
+def load(path: str | Path | None = None, saved: Settings | None = None) -> Settings:
+    """The tree a script runs under: ``path`` (a file or shipped preset) if given, else a tree a run
+    saved (completed with defaults for keys it lacks), else the defaults."""
+    if path:
+        return from_file(path)
+    return override(saved, {}) if saved is not None else defaults()
+
+
 def validate(tree: Settings) -> None:
     """Refuses impossible values with a line naming the key."""
     ga = tree["ga"]

@@ -81,7 +81,7 @@ def test_snapshots_runs_on_a_short_episode(tmp_path):
     best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100" / "best.json"
     doc = snapshots.main(["--best", str(best), "--seconds", "3", "--frames", "2", "--out", str(tmp_path)])
     r = doc["rows"][0]
-    assert r["configuration"] == "four_legged" and 1 <= r["mean_bodies_on_floor"] <= r["blocks"] + 9
+    assert r["configuration"] == "four_legged" and 1 <= r["mean_bodies_on_floor"] <= r["bodies"] == 27
     assert len(r["frame_times_s"]) == 2 and r["frequency_hz"] > 0
 
 
