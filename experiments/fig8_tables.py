@@ -7,18 +7,24 @@ the paper's claims checked: every configuration moves, the wheel (d) has the bes
 
   python experiments/fig8_tables.py --out experiments/results/fig8 [--paper] [--seeds 0-4]
   python experiments/fig8_tables.py --population 20 --generations 15 --seconds 8   # reduced
+
+A configuration whose folder already holds a run continues it (``--fresh`` starts over);
+``--time-limit`` stops the whole script, checkpointed, before that many seconds of wall time, so
+a long evolution runs in chunks (the same command again continues it; the tables come when
+every configuration has all its generations).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import time
 from pathlib import Path
 
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import evolve, genome, settings
+from mtran_jax import evolve, genome, runner, settings
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),
@@ -67,7 +73,10 @@ def main(argv=None):
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
+    ap.add_argument("--fresh", action="store_true", help="replace runs already in --out instead of continuing them")
+    ap.add_argument("--time-limit", type=float, default=None, metavar="SECONDS", help="wall time of this call")
     args = ap.parse_args(argv)
+    started = time.time()
     args.out.mkdir(parents=True, exist_ok=True)
     pairs = [
         f"ga.population={args.population}",
@@ -78,8 +87,22 @@ def main(argv=None):
     cfg = settings.override(settings.load(args.settings), pairs)
     seeds = seeds_of(args.seeds)
     results, rows = {}, []
+    backend = runner.pick_backend(args.backend)
     for name in args.configs:
-        r = evolve(name, args.out / name, cfg, seeds=seeds, backend=args.backend, force=True, outputs=False)
+        folder = args.out / name
+        left = None if args.time_limit is None else args.time_limit - (time.time() - started)
+        if left is not None and left <= 0:
+            print(f"{name}: time limit before it started; run the same command to go on")
+            return
+        if (folder / "config.json").exists() and not args.fresh:
+            given = None if args.backend == "auto" else backend  # auto: the backend the run was started on
+            r = evolve(resume=folder, cfg=cfg, backend=given, outputs=False, time_limit=left)
+        else:
+            r = evolve(name, folder, cfg, seeds=seeds, backend=backend, force=True, outputs=False, time_limit=left)
+        if any(s.startswith("time limit") for s in r.stopped):
+            done = min(len(h) for h in r.history)
+            print(f"{name}: time limit at generation {done} of {args.generations}; run the same command to go on")
+            return
         results[name] = r.history
         finals = [run[-1] for run in r.history]
         best_run = int(np.argmax([b["fitness"] for b in r.best]))

@@ -190,6 +190,8 @@ def cmd_evolve(args) -> int:
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         args.quiet = args.quiet or not distributed.is_primary()
     log = (lambda s: print(s, file=sys.stderr)) if distributed.is_primary() else (lambda s: None)
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise MtranError(f"--time-limit {args.time_limit}: expected a positive number of seconds")
     if args.resume:
         cfg = None
         if args.set or args.settings or args.population or args.seed is not None or args.paper or args.seconds:
@@ -206,6 +208,7 @@ def cmd_evolve(args) -> int:
             backend=args.backend,
             optimizer=args.optimizer,
             log=log,
+            time_limit=args.time_limit,
         )
     else:
         default = args.config is None
@@ -238,6 +241,7 @@ def cmd_evolve(args) -> int:
             force=args.force,
             progress=not args.quiet,
             log=log,
+            time_limit=args.time_limit,
         )
     for b in res.best if distributed.is_primary() else []:
         print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))
@@ -304,6 +308,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--backend", choices=["auto", "mjx", "cpu"])
     p.add_argument("--optimizer", choices=["ga", "es"])
     p.add_argument("--force", action="store_true", help="replace a run already in --out")
+    p.add_argument(
+        "--time-limit", type=float, metavar="SECONDS", help="stop, checkpointed, before passing this wall time"
+    )
     p.add_argument("--quiet", action="store_true")
     g = p.add_argument_group("several processes / hosts (jax.distributed; or JAX_COORDINATOR_ADDRESS etc.)")
     g.add_argument("--distributed", action="store_true", help="join with JAX's cluster detection (Slurm, Open MPI)")

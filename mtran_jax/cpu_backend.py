@@ -26,7 +26,7 @@ class CpuEvaluator:
 
     def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, nthread: int | None = None):
         self.mjm, self.ep = mjm, ep
-        self.nthread = nthread or os.cpu_count() or 1
+        self.nthread = nthread or len(os.sched_getaffinity(0)) or 1  # the cores this process may use
         self.datas = [mujoco.MjData(mjm) for _ in range(self.nthread)]
         self.pool = rollout.Rollout(nthread=self.nthread)
         d = mujoco.MjData(mjm)

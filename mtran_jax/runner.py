@@ -247,12 +247,16 @@ def evolve(
     progress: bool = False,
     outputs: bool = True,
     log=None,
+    time_limit: float | None = None,
 ) -> Result:
     """Evolves CPG networks for a configuration; returns the histories and best genomes.
 
     With ``resume`` the run in that folder continues from its last complete checkpoint
-    (``generations`` may extend it); anything else that differs is refused.
+    (``generations`` may extend it); anything else that differs is refused. With
+    ``time_limit`` (seconds of wall time) the run stops, checkpointed, before a generation
+    that would end past it (the last generation's time is the estimate); resuming continues it.
     """
+    started = time.time()
     log = log or (lambda s: None)
     if resume is not None:
         out = Path(resume)
@@ -319,12 +323,21 @@ def evolve(
         state = state._replace(active=distributed.replicate(np.ones(len(seeds), bool)))  # extending a stopped run
     bar = _Progress(total, progress)
     stopped = ["generations" for _ in seeds]
+    last = 0.0
     try:
         while int(state.generation) < total and bool(np.any(np.asarray(state.active))):
             t0 = time.time()
+            if time_limit is not None and t0 - started + last > time_limit:
+                gen, active = int(state.generation), np.asarray(state.active)
+                stopped = [f"time limit at generation {gen}" if a else s for s, a in zip(stopped, active)]
+                if ckpt is not None and gen % cfg["run"]["checkpoint_every"]:  # resume where it stopped
+                    meta = {"generation": gen, "history": history, "active": active.tolist()}
+                    ckpt.save(gen, state, meta, force=True)
+                log(f"time limit: stopped at generation {gen} (resume to continue)")
+                break
             state, gm = step(state)
             gm = jax.tree.map(np.asarray, gm)
-            secs = time.time() - t0
+            secs = last = time.time() - t0
             active = np.asarray(state.active).copy()
             gen = int(state.generation)
             for r in range(len(seeds)):
