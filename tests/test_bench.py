@@ -80,3 +80,13 @@ def test_seeds_identity_benchmark_on_the_cpu_backend_finds_them_identical():
 
     doc = seeds_identity.main(["--backend", "cpu", "--population", "6", "--generations", "2", "--seconds", "0.3"])
     assert [r["identical"] for r in doc["rows"]] == [True, True]
+
+
+def test_determinism_check_runs_and_finds_the_cpu_repeatable(tmp_path):
+    import determinism
+
+    out = tmp_path / "d.json"
+    doc = determinism.main(["--config", "two_module", "--population", "4", "--seconds", "0.15", "--out", str(out)])
+    saved = json.loads(out.read_text())
+    assert len(saved["fitness"]) == 4 and all(math.isfinite(f) for f in saved["fitness"])
+    assert doc["identical_in_process"] and doc["max_abs_difference"] == 0.0  # XLA:CPU is deterministic

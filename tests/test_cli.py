@@ -22,6 +22,7 @@ BAD = [
     (["evolve", "two_module", "--out", "/proc/forbidden"], "not writable"),
     (["evolve", "--resume", "/nonexistent/run"], "not a run folder"),
     (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
+    (["evolve", "two_module", "--time-limit", "-5"], "--time-limit"),
     (["evolve", "two_module", "--settings", "calibratd"], "shipped presets: calibrated"),
     (
         ["evolve", "two_module", "--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "5"],

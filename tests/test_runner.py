@@ -43,6 +43,28 @@ def test_resume_equals_uninterrupted_bit_for_bit(tmp_path):
         np.testing.assert_array_equal(a, b)
 
 
+def test_a_run_stopped_by_its_time_limit_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch):
+    from mtran_jax import runner
+
+    full = evolve("two_module", tmp_path / "full", tiny(), backend="cpu", outputs=False)
+
+    class Clock:  # every reading of the runner's clock is one second later: a generation takes 1 s
+        now = 0.0
+
+        @classmethod
+        def time(cls):
+            cls.now += 1.0
+            return cls.now
+
+    monkeypatch.setattr(runner, "time", Clock)
+    part = evolve("two_module", tmp_path / "part", tiny(), backend="cpu", outputs=False, time_limit=8.5)
+    done = len(part.history[0])
+    assert 0 < done < 6 and part.stopped == [f"time limit at generation {done}"]
+    monkeypatch.undo()
+    resumed = evolve(resume=tmp_path / "part", outputs=False)
+    assert strip(resumed.history) == strip(full.history)
+
+
 def test_resume_refuses_other_settings_and_out_refuses_overwrite(tmp_path):
     evolve("two_module", tmp_path / "r", tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
     with pytest.raises(MtranError, match="ga.s_rate"):

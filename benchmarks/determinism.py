@@ -1,0 +1,65 @@
+"""Is one evaluation of a population bit-identical when repeated, in one process and across processes?
+
+Evaluates the same random population of a configuration twice with one compiled program and
+prints whether the fitness arrays are identical, the largest difference, a digest of the bytes
+(compare it between processes, or between XLA flag sets such as
+``--xla_gpu_deterministic_ops=true``) and the steps/s of the second evaluation.
+
+  python benchmarks/determinism.py --config four_legged --population 150 --seconds 1.5
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import os
+import time
+
+import jax
+import numpy as np
+
+import mtran_jax  # noqa: F401  (process defaults first)
+from mtran_jax import episode, genome, mjcf, morphology, rollout, settings
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--config", default="four_legged")
+    ap.add_argument("--population", type=int, default=150)
+    ap.add_argument("--seconds", type=float, default=1.5)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    cfg = settings.override(settings.defaults(), [f"episode.seconds={args.seconds}"])
+    morph = morphology.load(args.config)
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    ep = episode.make_episode(mjm, morph, cfg)
+    pop = genome.population(jax.random.key(args.population), args.population, morph.num, cfg)
+    evaluate = rollout.make_evaluator(mjm, ep)
+    first = np.asarray(jax.block_until_ready(evaluate(pop)).fitness)
+    t0 = time.perf_counter()
+    second = np.asarray(jax.block_until_ready(evaluate(pop)).fitness)
+    run_s = time.perf_counter() - t0
+    doc = {
+        "config": args.config,
+        "population": args.population,
+        "seconds": args.seconds,
+        "platform": jax.devices()[0].platform,
+        "device": jax.devices()[0].device_kind,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "identical_in_process": bool(np.array_equal(first, second)),
+        "max_abs_difference": float(np.max(np.abs(first - second))),
+        "individuals_differing": int(np.sum(first != second)),
+        "fitness_median": float(np.median(second)),
+        "digest": hashlib.sha256(second.tobytes()).hexdigest()[:16],
+        "steps_per_s": args.population * ep.n_ctrl * ep.n_sub / run_s,
+    }
+    print(json.dumps(doc), flush=True)
+    if args.out:
+        with open(args.out, "w") as f:
+            json.dump(doc | {"fitness": second.tolist()}, f, indent=1)
+    return doc
+
+
+if __name__ == "__main__":
+    main()
