@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Device call of 2026-12-12, session 3, second call (about 9.5 min): is an evaluation repeatable on
-# the GPU; the rows the first call's tight limits lost; then the paper-scale run of (a) resumed from
-# its generation-93 checkpoint towards 150 with the time left.
+# Device call of 2026-12-12, session 3, second call (about 7.5 min): is an evaluation repeatable on
+# the GPU; the paper-scale run of (a) resumed from its generation-93 checkpoint to 150; then, with the
+# time left, population 600.
 set -u
 export XLA_PYTHON_CLIENT_MEM_FRACTION=0.9 PYTHONUNBUFFERED=1 XLA_FLAGS="--xla_gpu_triton_gemm_any=true"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/gpu.txt
@@ -13,8 +13,10 @@ timeout 40 env $J $D   # a second process, same program from the cache: compare 
 XLA_FLAGS="$XLA_FLAGS --xla_gpu_deterministic_ops=true" timeout 80 $D
 echo "determinism: $((SECONDS - t0)) s"
 t0=$SECONDS
-(cd benchmarks && timeout 150 python3 throughput.py --seconds 1.5 --repeats 3 --configs wheel thread four_legged \
+bash benchmarks/gpu_paper_run.sh $((440 - SECONDS)) --resume; echo "paper run resumed: $((SECONDS - t0)) s"
+if [ $SECONDS -lt 380 ]; then
+t0=$SECONDS
+(cd benchmarks && timeout $((455 - SECONDS)) python3 throughput.py --seconds 1.5 --repeats 3 --configs wheel thread four_legged \
     --pops 600 --cpu-pops 600 --out $OUT/pop600.json)
 echo "pop 600: $((SECONDS - t0)) s"
-t0=$SECONDS
-bash benchmarks/gpu_paper_run.sh $((585 - SECONDS)) --resume; echo "paper run resumed: $((SECONDS - t0)) s"
+fi
