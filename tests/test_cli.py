@@ -1,4 +1,5 @@
 import json
+import os
 import subprocess
 import sys
 
@@ -107,3 +108,13 @@ def test_the_calibrated_settings_preset_changes_only_the_motor(tmp_path):
     assert cli.main(["export-mjcf", "two_module", "--settings", "calibrated", "--out", str(xml)]) == 0
     m = mujoco.MjModel.from_xml_path(str(xml))
     assert m.actuator_biasprm[0, 2] == pytest.approx(-1.9 / 3.14159265, rel=1e-5)  # tau = Ts u - (Ts/w0) omega
+
+
+@pytest.mark.parametrize("value,expected", [(None, True), ("0", False)])
+def test_gpu_runs_are_deterministic_unless_turned_off(value, expected):
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "MTRAN_DETERMINISTIC")}
+    if value is not None:
+        env["MTRAN_DETERMINISTIC"] = value
+    code = "import os, mtran_jax; print(os.environ.get('XLA_FLAGS', ''))"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
+    assert ("--xla_gpu_deterministic_ops=true" in out) is expected
