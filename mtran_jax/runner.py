@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import shutil
 import sys
 import time
@@ -58,6 +59,7 @@ def versions() -> dict:
         "mujoco": mujoco.__version__,
         "optax": optax.__version__,
         "orbax": getattr(ocp, "__version__", "?"),
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),  # --xla_gpu_deterministic_ops: a repeatable GPU run
     }
 
 
