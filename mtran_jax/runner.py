@@ -321,8 +321,9 @@ def evolve(
             history = meta["history"]
             log(f"resumed {out} at generation {gen}")
     total = cfg["ga"]["generations"]
-    if resume is not None and not bool(np.any(np.asarray(state.active))) and int(state.generation) < total:
-        state = state._replace(active=distributed.replicate(np.ones(len(seeds), bool)))  # extending a stopped run
+    extending = resume is not None and generations is not None and not bool(np.any(np.asarray(state.active)))
+    if extending and int(state.generation) < total:  # more generations asked of a run that stopped
+        state = state._replace(active=distributed.replicate(np.ones(len(seeds), bool)))
     bar = _Progress(total, progress)
     stopped = ["generations" for _ in seeds]
     last = 0.0

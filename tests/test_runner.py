@@ -150,5 +150,7 @@ def test_a_run_stops_on_the_criterion_and_can_be_extended(tmp_path):
     cfg = tiny(**{"ga.stop_tolerance": 100.0, "ga.stop_window": 2})
     r = evolve("two_module", tmp_path / "s", cfg, backend="cpu", outputs=False)
     assert len(r.history[0]) == 2 and r.stopped[0] == "mean fitness constant at generation 2"
+    again = evolve(resume=tmp_path / "s", outputs=False)  # resumed as it was: it stays stopped
+    assert [h["generation"] for h in again.history[0]] == [1, 2]
     more = evolve(resume=tmp_path / "s", generations=3, outputs=False)
     assert [h["generation"] for h in more.history[0]] == [1, 2, 3]
