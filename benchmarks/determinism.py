@@ -13,14 +13,14 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import os
 import time
 
 import jax
 import numpy as np
+from throughput import host_info, setup
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import episode, genome, mjcf, morphology, rollout, settings
+from mtran_jax import genome, rollout, settings
 
 
 def main(argv=None) -> dict:
@@ -31,9 +31,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     cfg = settings.override(settings.defaults(), [f"episode.seconds={args.seconds}"])
-    morph = morphology.load(args.config)
-    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
-    ep = episode.make_episode(mjm, morph, cfg)
+    morph, mjm, ep = setup(args.config, cfg)
     pop = genome.population(jax.random.key(args.population), args.population, morph.num, cfg)
     evaluate = rollout.make_evaluator(mjm, ep)
     first = np.asarray(jax.block_until_ready(evaluate(pop)).fitness)
@@ -44,9 +42,7 @@ def main(argv=None) -> dict:
         "config": args.config,
         "population": args.population,
         "seconds": args.seconds,
-        "platform": jax.devices()[0].platform,
-        "device": jax.devices()[0].device_kind,
-        "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "host": host_info(),
         "identical_in_process": bool(np.array_equal(first, second)),
         "max_abs_difference": float(np.max(np.abs(first - second))),
         "individuals_differing": int(np.sum(first != second)),

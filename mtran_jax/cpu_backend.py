@@ -21,12 +21,19 @@ from .fitness import Metrics
 from .genome import Genome
 
 
+def _usable_cores() -> int:
+    """The cores this process may run on (taskset, Slurm), where the OS says; else all of them."""
+    if hasattr(os, "sched_getaffinity"):  # Linux
+        return len(os.sched_getaffinity(0)) or 1
+    return os.cpu_count() or 1
+
+
 class CpuEvaluator:
     """``evaluate(genomes) -> Metrics`` for any leading batch shape, on all CPU cores."""
 
     def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, nthread: int | None = None):
         self.mjm, self.ep = mjm, ep
-        self.nthread = nthread or len(os.sched_getaffinity(0)) or 1  # the cores this process may use
+        self.nthread = nthread or _usable_cores()
         self.datas = [mujoco.MjData(mjm) for _ in range(self.nthread)]
         self.pool = rollout.Rollout(nthread=self.nthread)
         d = mujoco.MjData(mjm)

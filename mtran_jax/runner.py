@@ -332,7 +332,7 @@ def evolve(
             t0 = time.time()
             if time_limit is not None and t0 - started + last > time_limit:
                 gen, active = int(state.generation), np.asarray(state.active)
-                stopped = [f"time limit at generation {gen}" if a else s for s, a in zip(stopped, active)]
+                stopped = [f"time limit at generation {gen}" if a else s for s, a in zip(stopped, active, strict=True)]
                 if ckpt is not None and gen % cfg["run"]["checkpoint_every"]:  # resume where it stopped
                     meta = {"generation": gen, "history": history, "active": active.tolist()}
                     ckpt.save(gen, state, meta, force=True)
