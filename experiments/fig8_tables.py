@@ -87,6 +87,8 @@ def main(argv=None):
     cfg = settings.override(settings.load(args.settings), pairs)
     seeds = seeds_of(args.seeds)
     results, rows = {}, []
+    if args.backend == "cpu":
+        runner.cpu_only()
     backend = runner.pick_backend(args.backend)
     for name in args.configs:
         folder = args.out / name

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import evolve, settings
+from mtran_jax import evolve, runner, settings
 
 VARIANTS = {"global (free)": {}, "symmetric (§V-A)": {"ga.symmetric": True}, "local (§V-B)": {"ga.network": "local"}}
 
@@ -29,6 +29,8 @@ def main(argv=None):
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
     args = ap.parse_args(argv)
+    if args.backend == "cpu":
+        runner.cpu_only()
     args.out.mkdir(parents=True, exist_ok=True)
     a, _, b = args.seeds.partition("-")
     seeds = list(range(int(a), int(b or a) + 1))

@@ -182,10 +182,25 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def _intended_backend(args) -> str:
+    """The backend a run will use, known before JAX starts: --backend, else the resumed run's own,
+    else the settings' run.backend ("auto" where it cannot tell)."""
+    if args.backend:
+        return args.backend
+    if args.resume:
+        try:
+            return json.loads((Path(args.resume) / "config.json").read_text())["backend"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return "auto"  # evolve reports the bad folder
+    return _settings(args)["run"]["backend"]
+
+
 def cmd_evolve(args) -> int:
     from . import distributed
     from . import runner as evolve
 
+    if _intended_backend(args) == "cpu":
+        evolve.cpu_only()
     if args.distributed or distributed.requested(args.coordinator):
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         args.quiet = args.quiet or not distributed.is_primary()

@@ -69,6 +69,13 @@ def pick_backend(name: str) -> str:
     return name
 
 
+def cpu_only() -> None:
+    """Keep this process's JAX on the CPU (call before JAX's first use). A cpu-backend run on a GPU
+    host would otherwise start JAX's GPU client, which takes 75% of the card's memory at start-up:
+    a GPU run beside it then fails to allocate (seen on an H100 host, session 4)."""
+    jax.config.update("jax_platforms", "cpu")
+
+
 def make_evaluator(backend: str, mjm, ep, devices: int = 0):
     """The backend's evaluate function (and an object to close, or None). ``devices``: how many
     local devices the mjx backend shards the population over (0: all)."""
@@ -305,6 +312,7 @@ def evolve(
     step = make_step(opt, evaluate, backend, island)
     state = distributed.replicate(init_state(opt, seeds, morph.num))
     history: list[list[dict]] = [[] for _ in seeds]
+    stopped = ["generations" for _ in seeds]  # why each seed's run ended (stored in the checkpoints)
     ckpt = None
     if out is not None:
         frozen = _frozen(config_data, cfg, seeds, backend, optimizer)
@@ -319,13 +327,16 @@ def evolve(
                 log(f"warning: {w}")
             state = distributed.replicate(restored._replace(active=np.asarray(meta["active"], bool)))
             history = meta["history"]
+            stopped = [
+                s if not a else "generations" for s, a in zip(meta.get("stopped", stopped), meta["active"], strict=True)
+            ]
             log(f"resumed {out} at generation {gen}")
     total = cfg["ga"]["generations"]
     extending = resume is not None and generations is not None and not bool(np.any(np.asarray(state.active)))
     if extending and int(state.generation) < total:  # more generations asked of a run that stopped
         state = state._replace(active=distributed.replicate(np.ones(len(seeds), bool)))
+        stopped = ["generations" for _ in seeds]
     bar = _Progress(total, progress)
-    stopped = ["generations" for _ in seeds]
     last = 0.0
     try:
         while int(state.generation) < total and bool(np.any(np.asarray(state.active))):
@@ -334,7 +345,7 @@ def evolve(
                 gen, active = int(state.generation), np.asarray(state.active)
                 stopped = [f"time limit at generation {gen}" if a else s for s, a in zip(stopped, active, strict=True)]
                 if ckpt is not None and gen % cfg["run"]["checkpoint_every"]:  # resume where it stopped
-                    meta = {"generation": gen, "history": history, "active": active.tolist()}
+                    meta = {"generation": gen, "history": history, "active": active.tolist(), "stopped": stopped}
                     ckpt.save(gen, state, meta, force=True)
                 log(f"time limit: stopped at generation {gen} (resume to continue)")
                 break
@@ -357,7 +368,8 @@ def evolve(
             if out is not None:
                 if distributed.is_primary():
                     _write_metrics(out, seeds, history)
-                ckpt.save(gen, state, {"generation": gen, "history": history, "active": active.tolist()})
+                meta = {"generation": gen, "history": history, "active": active.tolist(), "stopped": stopped}
+                ckpt.save(gen, state, meta)
             bar.update(
                 gen, max(h[-1]["best"] for h in history if h), float(np.mean([h[-1]["mean"] for h in history if h]))
             )

@@ -118,3 +118,20 @@ def test_gpu_runs_are_deterministic_unless_turned_off(value, expected):
     code = "import os, mtran_jax; print(os.environ.get('XLA_FLAGS', ''))"
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True).stdout
     assert ("--xla_gpu_deterministic_ops=true" in out) is expected
+
+
+def test_a_cpu_run_keeps_jax_off_the_gpu(tmp_path):
+    # JAX's GPU client takes 75% of the card at start-up: a cpu-backend run must not start it
+    (tmp_path / "config.json").write_text(json.dumps({"backend": "cpu"}))
+    args = cli.parser().parse_args(["evolve", "--resume", str(tmp_path)])
+    assert cli._intended_backend(args) == "cpu"
+    (tmp_path / "config.json").write_text(json.dumps({"backend": "mjx"}))
+    assert cli._intended_backend(args) == "mjx"
+    assert cli._intended_backend(cli.parser().parse_args(["evolve", "two_module", "--set", "run.backend=cpu"])) == "cpu"
+    assert cli._intended_backend(cli.parser().parse_args(["evolve", "two_module"])) == "auto"
+    run = (
+        f"evolve two_module --backend cpu --population 4 --generations 1 --seconds 0.15 --out {tmp_path / 'r'} --quiet"
+    )
+    code = f"import jax; from mtran_jax import cli; cli.main({run.split()!r}); print(jax.config.jax_platforms)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0 and out.stdout.strip().splitlines()[-1] == "cpu", out.stderr[-500:]

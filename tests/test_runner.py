@@ -152,5 +152,6 @@ def test_a_run_stops_on_the_criterion_and_can_be_extended(tmp_path):
     assert len(r.history[0]) == 2 and r.stopped[0] == "mean fitness constant at generation 2"
     again = evolve(resume=tmp_path / "s", outputs=False)  # resumed as it was: it stays stopped
     assert [h["generation"] for h in again.history[0]] == [1, 2]
+    assert again.stopped == r.stopped  # the reason is kept in the checkpoint
     more = evolve(resume=tmp_path / "s", generations=3, outputs=False)
     assert [h["generation"] for h in more.history[0]] == [1, 2, 3]
