@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Next device call (about 9.5 min). GPU (cores 0-3): the paper-scale run of (a) from generation 131 to
+# 150 (its own mode: MTRAN_DETERMINISTIC=0), then GPU determinism across processes and through a
+# resume (the package default). Host CPU (cores 4-15) meanwhile: Fig. 8 at paper scale, the configurations
+# left, on the cpu backend (which keeps JAX off the GPU). Commit paper_a.tgz and runs.tgz from $OUT.
+set -u
+export PYTHONUNBUFFERED=1 XLA_FLAGS="--xla_gpu_triton_gemm_any=true"
+nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/paper.log
+mkdir -p /tmp/fig8 && tar xzf experiments/results/fig8_paper_calibrated/runs.tgz -C /tmp/fig8
+taskset -c 4-15 python3 experiments/fig8_tables.py --settings calibrated --seeds 0-4 --out /tmp/fig8/runs \
+  --time-limit 510 --backend cpu --configs h_shaped six_legged > $OUT/fig8_cpu.log 2>&1 &
+tar xzf benchmarks/results/paper_a.tgz -C /tmp
+t0=$SECONDS
+MTRAN_DETERMINISTIC=0 taskset -c 0-3 timeout 240 python3 -m mtran_jax.cli evolve --resume /tmp/paper_a --quiet \
+  >> $OUT/paper.log 2>&1
+echo "rc=$? wall=$((SECONDS - t0)) s" >> $OUT/paper.log
+tar czf $OUT/paper_a.tgz -C /tmp paper_a
+t0=$SECONDS
+export JAX_COMPILATION_CACHE_DIR=/tmp/jaxcache  # r2, r3 and the resume load r1's program
+E="taskset -c 0-3 python3 -m mtran_jax.cli evolve four_legged --population 150 --seconds 1.5 --backend mjx --quiet"
+timeout 80 $E --generations 4 --out /tmp/r1 && timeout 50 $E --generations 4 --out /tmp/r2 \
+  && timeout 50 $E --generations 2 --out /tmp/r3 && timeout 50 taskset -c 0-3 python3 -m mtran_jax.cli evolve \
+  --resume /tmp/r3 --generations 4 --quiet
+python3 - <<'PY' > $OUT/repeat.txt 2>&1
+import json
+rows = {r: [{k: v for k, v in json.loads(l).items() if k != "seconds"} for l in open(f"/tmp/{r}/metrics.jsonl")] for r in ("r1", "r2", "r3")}
+print(json.dumps({"generations": [len(v) for v in rows.values()], "second process equals first": rows["r2"] == rows["r1"],
+                  "resumed equals uninterrupted": rows["r3"] == rows["r1"]}))
+PY
+echo "repeat: $((SECONDS - t0)) s" >> $OUT/repeat.txt
+wait
+tar czf $OUT/runs.tgz -C /tmp/fig8 runs
+tail -1 $OUT/fig8_cpu.log; tail -2 $OUT/paper.log; cat $OUT/repeat.txt
