@@ -20,39 +20,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+from terrains import compare, setup
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, genome, mjcf, morphology, settings, simulate
-
-TERRAINS = ["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"]
-
-
-def setup(config, seconds, terrain="normal", base=None):
-    cfg = settings.override(base or settings.load(), {"episode.seconds": seconds, "physics.terrain": terrain})
-    morph = morphology.load(config)
-    mjm = mjcf.build_model(morph, cfg)
-    return morph, mjm, episode.make_episode(mjm, morph, cfg)
-
-
-def tipped_over(qpos: np.ndarray) -> bool:
-    """The root block's z axis turned more than 60 degrees from where it started."""
-    import mujoco
-
-    def up(q):
-        r = np.zeros(9)
-        mujoco.mju_quat2Mat(r, q[3:7])
-        return r.reshape(3, 3)[:, 2]
-
-    return bool(up(qpos[0]) @ up(qpos[-1]) < 0.5)
-
-
-def heading_change(com: np.ndarray) -> float:
-    """Degrees between the direction of the first and the last third of the COM path."""
-    n = len(com) // 3
-    a, b = com[n, :2] - com[0, :2], com[-1, :2] - com[-n, :2]
-    if min(np.linalg.norm(a), np.linalg.norm(b)) < 1e-3:
-        return float("nan")
-    return float(np.degrees(np.arccos(np.clip(a @ b / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
+from mtran_jax import analysis, genome, settings, simulate
 
 
 def plots(out: Path, morph, traj, dt, pert, base):
@@ -151,25 +122,7 @@ def main(argv=None):
         "final_phase_offset_rad": float(err[-1]),
     }
     plots(args.out, morph, base, dt, pert, base)
-    rows = []
-    for terrain in TERRAINS:
-        morph_t, mjm_t, ep_t = setup(best["configuration"], args.seconds, terrain, tree)
-        for mode in ("cpg", "playback"):
-            mm, tr = simulate.run(mjm_t, ep_t, g) if mode == "cpg" else simulate.run(mjm_t, ep_t, playback=base.angles)
-            hip = tr.angles[half, 6]
-            rows.append(
-                {
-                    "terrain": terrain,
-                    "controller": mode,
-                    "distance_m": float(np.linalg.norm(tr.com[-1, :2] - tr.com[0, :2])),
-                    "speed_cm_s": analysis.speed_cm_s(tr.com, ep_t.seconds),
-                    "heading_change_deg": heading_change(tr.com),
-                    "failed": bool(not mm.valid or tipped_over(tr.qpos)),
-                    "hip_amplitude_deg": float(np.degrees(np.ptp(hip))),
-                }
-            )
-            print(json.dumps(rows[-1]), flush=True)
-    result["terrains"] = rows
+    result["terrains"] = compare(best["configuration"], g, tree, args.seconds, base.angles, joint=6)
     (args.out / "gait_analysis.json").write_text(json.dumps(result, indent=1))
     print(json.dumps({k: v for k, v in result.items() if k != "terrains"}, indent=1))
 

@@ -140,3 +140,17 @@ def test_connection_force_runs_on_a_short_episode(tmp_path):
     rows = json.loads((tmp_path / "connection_force.json").read_text())["rows"]
     assert [r["controller"] for r in rows] == ["cpg", "playback"]
     assert all(0 < r["max_connection_force_N"] < 1000 for r in rows)  # the weld and sensors report real forces
+
+
+def test_terrains_runs_on_a_short_episode(tmp_path):
+    import terrains
+
+    best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "fig8_cpu_reduced_calibrated" / "wheel"
+    terrains.main(
+        ["--best", str(best / "best.json"), "--settings", "calibrated", "--out", str(tmp_path), "--seconds", "1"]
+    )
+    d = json.loads((tmp_path / "terrains.json").read_text())
+    rows = d["gaits"][0]["rows"]
+    assert [(r["terrain"], r["controller"]) for r in rows[:2]] == [("normal", "cpg"), ("normal", "playback")]
+    assert len(rows) == 12 and all(r["distance_m"] >= 0 and r["amplitude_deg"] > 0 for r in rows)
+    assert d["gaits"][0]["joint"].startswith("m") and "| slippery |" in (tmp_path / "terrains.md").read_text()
