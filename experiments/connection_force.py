@@ -53,18 +53,21 @@ def main(argv=None):
                     "p99_connection_force_N": float(np.percentile(f, 99)),
                     "over_83N_fraction": float(np.mean(f > MAGNET_N)),
                     "speed_cm_s": analysis.speed_cm_s(tr.com, ep.seconds),
+                    "climb_m": float(tr.com[-1, 2] - tr.com[0, 2]),  # up (+) or down the slope
                 }
             )
             print(json.dumps(rows[-1]), flush=True)
     (args.out / "connection_force.json").write_text(json.dumps({"best": str(args.best), "rows": rows}, indent=1))
     lines = [
-        "| terrain | controller | max connection force (N) | 99th percentile (N) | time over 83 N | speed (cm/s) |",
-        "|---|---|---|---|---|---|",
+        "| terrain | controller | max connection force (N) | 99th percentile (N) | time over 83 N | speed (cm/s) "
+        "| climb (m) |",
+        "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
             f"| {r['terrain']} | {r['controller']} | {r['max_connection_force_N']:.1f} | "
-            f"{r['p99_connection_force_N']:.1f} | {100 * r['over_83N_fraction']:.1f}% | {r['speed_cm_s']:.1f} |"
+            f"{r['p99_connection_force_N']:.1f} | {100 * r['over_83N_fraction']:.1f}% | {r['speed_cm_s']:.1f} | "
+            f"{r['climb_m']:+.3f} |"
         )
     (args.out / "connection_force.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

@@ -77,10 +77,12 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--push", type=float, default=30.0, help="N, lateral, 0.2 s, at 1/3 and 2/3 of the episode")
     ap.add_argument("--settings", default=None, help="settings file or preset (default: those in --best, if any)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting on top (repeatable)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     best = json.loads(args.best.read_text())
-    tree = settings.load(args.settings, best.get("settings"))  # a run's best.json carries its settings
+    # a run's best.json carries its settings; --set on top
+    tree = settings.override(settings.load(args.settings, best.get("settings")), args.set)
     morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)
     g = genome.from_json(best["genome"], morph.num)
     dt = ep.control_dt

@@ -3,8 +3,8 @@
 For each evolved gait (a ``best.json``): the CPG runs on normal ground and its joint angles, one sample
 per 15 ms control step, become the playback sequence (a position servo through the same motors); then
 both controllers run on normal, sticky, slippery, uneven ground and up and down a slope. Per terrain
-and controller: distance, speed, heading change, failure (invalid or tipped over) and the amplitude
-of the gait's widest joint (does the CPG change its step where the ground changes? Fig. 18).
+and controller: distance, speed, height climbed, heading change, failure (invalid, or ended on its
+side) and the amplitude of the gait's widest joint (does the CPG change its step where the ground changes? Fig. 18).
 
   python experiments/terrains.py --best RUN/wheel/best.json RUN/thread/best.json --settings calibrated \
       --out experiments/results/terrains [--seconds 15]
@@ -31,16 +31,22 @@ def setup(config, seconds, terrain="normal", base=None):
     return morph, mjm, episode.make_episode(mjm, morph, cfg)
 
 
-def tipped_over(qpos: np.ndarray) -> bool:
-    """The root block's z axis turned more than 60 degrees from where it started."""
+def fell_over(qpos: np.ndarray, com: np.ndarray) -> bool:
+    """Ended on its side: the root block's axis that started across the direction of travel tilts more
+    than 60 degrees from the horizontal. Turning about that axis is no fall (a wheel rolls about it, a
+    thread arches about it), nor is turning about the vertical (a change of heading)."""
     import mujoco
 
-    def up(q):
-        r = np.zeros(9)
-        mujoco.mju_quat2Mat(r, q[3:7])
-        return r.reshape(3, 3)[:, 2]
+    def axes(q):
+        m = np.zeros(9)
+        mujoco.mju_quat2Mat(m, q[3:7])
+        return m.reshape(3, 3)  # columns: the block's axes in the world
 
-    return bool(up(qpos[0]) @ up(qpos[-1]) < 0.5)
+    travel = com[-1, :2] - com[0, :2]
+    travel = travel / np.linalg.norm(travel) if np.linalg.norm(travel) > 1e-3 else np.array([1.0, 0.0])
+    across = np.array([-travel[1], travel[0], 0.0])
+    k = int(np.argmax(np.abs(axes(qpos[0]).T @ across)))
+    return bool(abs(axes(qpos[-1])[2, k]) > np.sin(np.radians(60)))
 
 
 def heading_change(com: np.ndarray) -> float:
@@ -66,7 +72,8 @@ def compare(config, g, tree, seconds, recorded, joint) -> list[dict]:
                     "distance_m": float(np.linalg.norm(tr.com[-1, :2] - tr.com[0, :2])),
                     "speed_cm_s": analysis.speed_cm_s(tr.com, ep.seconds),
                     "heading_change_deg": heading_change(tr.com),
-                    "failed": bool(not m.valid or tipped_over(tr.qpos)),
+                    "climb_m": float(tr.com[-1, 2] - tr.com[0, 2]),  # up or down the slope (+x rises)
+                    "failure": "invalid" if not m.valid else "on its side" if fell_over(tr.qpos, tr.com) else None,
                     "amplitude_deg": float(np.degrees(np.ptp(tr.angles[len(tr.time) // 2 :, joint]))),
                 }
             )
@@ -83,16 +90,17 @@ def table(name: str, joint: str, rows: list[dict]) -> list[str]:
     lines = [
         f"{name} (amplitude: joint {joint})",
         "",
-        "| terrain | CPG: m | heading (°) | amplitude (°) | playback: m | heading (°) | amplitude (°) | failures |",
-        "|---|---|---|---|---|---|---|---|",
+        "| terrain | CPG: m | climb (m) | heading (°) | amplitude (°) | playback: m | climb (m) | heading (°) "
+        "| amplitude (°) | failures |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for cpg, play in zip(rows[::2], rows[1::2], strict=True):
-        failed = [c for c, r in (("CPG", cpg), ("playback", play)) if r["failed"]]
-        lines.append(
-            f"| {cpg['terrain']} | {cpg['distance_m']:.3f} | {cpg['heading_change_deg']:.1f} | "
-            f"{cpg['amplitude_deg']:.1f} | {play['distance_m']:.3f} | {play['heading_change_deg']:.1f} | "
-            f"{play['amplitude_deg']:.1f} | {', '.join(failed) or 'none'} |"
-        )
+        failed = [f"{c}: {r['failure']}" for c, r in (("CPG", cpg), ("playback", play)) if r["failure"]]
+        cells = [
+            f"{r['distance_m']:.3f} | {r['climb_m']:+.3f} | {r['heading_change_deg']:.1f} | {r['amplitude_deg']:.1f}"
+            for r in (cpg, play)
+        ]
+        lines.append(f"| {cpg['terrain']} | {cells[0]} | {cells[1]} | {', '.join(failed) or 'none'} |")
     return lines + [""]
 
 
@@ -102,12 +110,13 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path("experiments/results/terrains"))
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--settings", default=None, help="settings file or preset (default: those in --best, if any)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting on top (repeatable)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     doc, lines = {"seconds": args.seconds, "settings_preset": args.settings, "gaits": []}, []
     for path in args.best:
         best = json.loads(path.read_text())
-        tree = settings.load(args.settings, best.get("settings"))
+        tree = settings.override(settings.load(args.settings, best.get("settings")), args.set)
         morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)
         g = genome.from_json(best["genome"], morph.num)
         _, recorded = simulate.run(mjm, ep, g)

@@ -154,3 +154,18 @@ def test_terrains_runs_on_a_short_episode(tmp_path):
     assert [(r["terrain"], r["controller"]) for r in rows[:2]] == [("normal", "cpg"), ("normal", "playback")]
     assert len(rows) == 12 and all(r["distance_m"] >= 0 and r["amplitude_deg"] > 0 for r in rows)
     assert d["gaits"][0]["joint"].startswith("m") and "| slippery |" in (tmp_path / "terrains.md").read_text()
+
+
+def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
+    import numpy as np
+    from terrains import fell_over
+
+    def pose(axis, deg):  # free joint: position, then the quaternion of a turn about axis
+        h = np.radians(deg) / 2
+        return np.r_[0, 0, 0.1, np.cos(h), np.sin(h) * np.asarray(axis, float)]
+
+    com = np.array([[0.0, 0, 0.1], [1.0, 0, 0.1]])  # travels along x: y is across
+    start = pose([0, 0, 1], 0)
+    assert not fell_over(np.stack([start, pose([0, 1, 0], 250)]), com)  # rolled like a wheel
+    assert not fell_over(np.stack([start, pose([0, 0, 1], 90)]), com)  # turned left
+    assert fell_over(np.stack([start, pose([1, 0, 0], 90)]), com)  # on its side
