@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # Next device call (about 9.5 min). GPU (cores 0-3): the paper-scale run of (a) from generation 131 to
 # 150 (its own mode: MTRAN_DETERMINISTIC=0), then GPU determinism across processes and through a
-# resume (the package default). Host CPU (cores 4-15) meanwhile: Fig. 8 at paper scale, the configurations
-# left, on the cpu backend (which keeps JAX off the GPU). Commit paper_a.tgz and runs.tgz from $OUT.
+# resume (the package default). Host CPU (cores 4-15) meanwhile: Fig. 8 at paper scale for (b), continued
+# on the cpu backend it began on (which keeps JAX off the GPU). Commit paper_a.tgz and runs.tgz from $OUT.
 set -u
 export PYTHONUNBUFFERED=1 XLA_FLAGS="--xla_gpu_triton_gemm_any=true"
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv > $OUT/paper.log
 mkdir -p /tmp/fig8 && tar xzf experiments/results/fig8_paper_calibrated/runs.tgz -C /tmp/fig8
 taskset -c 4-15 python3 experiments/fig8_tables.py --settings calibrated --seeds 0-4 --out /tmp/fig8/runs \
-  --time-limit 510 --backend cpu --configs h_shaped six_legged > $OUT/fig8_cpu.log 2>&1 &
+  --time-limit 510 --backend cpu --configs h_shaped > $OUT/fig8_cpu.log 2>&1 &
 tar xzf benchmarks/results/paper_a.tgz -C /tmp
 t0=$SECONDS
 MTRAN_DETERMINISTIC=0 taskset -c 0-3 timeout 240 python3 -m mtran_jax.cli evolve --resume /tmp/paper_a --quiet \
