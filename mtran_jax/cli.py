@@ -342,6 +342,10 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = parser().parse_args(argv)
+    if args.cmd in ("validate", "show", "export-mjcf", "simulate"):  # MuJoCo C only: leave any GPU alone
+        from .runner import cpu_only
+
+        cpu_only()
     try:
         return args.func(args)
     except MtranError as e:

@@ -135,3 +135,8 @@ def test_a_cpu_run_keeps_jax_off_the_gpu(tmp_path):
     code = f"import jax; from mtran_jax import cli; cli.main({run.split()!r}); print(jax.config.jax_platforms)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0 and out.stdout.strip().splitlines()[-1] == "cpu", out.stderr[-500:]
+    code = (
+        "import jax; from mtran_jax import cli; cli.main(['validate', 'two_module']); print(jax.config.jax_platforms)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert out.stdout.strip().splitlines()[-1] == "cpu"  # the MuJoCo C commands too
