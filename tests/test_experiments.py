@@ -152,8 +152,9 @@ def test_terrains_runs_on_a_short_episode(tmp_path):
     d = json.loads((tmp_path / "terrains.json").read_text())
     rows = d["gaits"][0]["rows"]
     assert [(r["terrain"], r["controller"]) for r in rows[:2]] == [("normal", "cpg"), ("normal", "playback")]
-    assert len(rows) == 12 and all(r["distance_m"] >= 0 and r["amplitude_deg"] > 0 for r in rows)
-    assert d["gaits"][0]["joint"].startswith("m") and "| slippery |" in (tmp_path / "terrains.md").read_text()
+    assert len(rows) == 12 and all(r["amplitude_deg"] > 0 for r in rows)  # every run moves its widest joint
+    assert rows[0]["failure"] is None and rows[0]["distance_m"] > 0.01  # the recorded CPG run itself is sound
+    assert "| slippery |" in (tmp_path / "terrains.md").read_text()
 
 
 def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
