@@ -18,7 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, mjcf, morphology, settings, simulate
+from mtran_jax import analysis, episode, mjcf, morphology, runner, settings, simulate
 from mtran_jax.genome import Genome
 
 PAPER = {
@@ -101,6 +101,7 @@ def figure(path, trajs):
 
 
 def main(argv=None):
+    runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="experiments/results/basic_cpg")
     ap.add_argument("--seconds", type=float, default=20.0)

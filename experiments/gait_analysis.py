@@ -23,7 +23,7 @@ import numpy as np
 from terrains import compare, setup
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, genome, settings, simulate
+from mtran_jax import analysis, genome, runner, settings, simulate
 
 
 def plots(out: Path, morph, traj, dt, pert, base):
@@ -71,6 +71,7 @@ def network(morph, g) -> dict:
 
 
 def main(argv=None):
+    runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", type=Path, default=Path("experiments/results/four_legged_paper_h100/best.json"))
     ap.add_argument("--out", type=Path, default=Path("experiments/results/gait_a"))

@@ -67,6 +67,7 @@ def evaluate(config_data, cfg, genomes) -> dict:
 
 
 def main(argv=None):
+    runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     src = ap.add_mutually_exclusive_group(required=True)
     src.add_argument("--run", type=Path)

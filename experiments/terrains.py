@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, genome, mjcf, morphology, settings, simulate
+from mtran_jax import analysis, episode, genome, mjcf, morphology, runner, settings, simulate
 
 TERRAINS = ["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"]
 
@@ -105,6 +105,7 @@ def table(name: str, joint: str, rows: list[dict]) -> list[str]:
 
 
 def main(argv=None):
+    runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", type=Path, nargs="+", required=True, help="best.json of each gait")
     ap.add_argument("--out", type=Path, default=Path("experiments/results/terrains"))

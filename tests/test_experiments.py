@@ -170,3 +170,23 @@ def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
     assert not fell_over(np.stack([start, pose([0, 1, 0], 250)]), com)  # rolled like a wheel
     assert not fell_over(np.stack([start, pose([0, 0, 1], 90)]), com)  # turned left
     assert fell_over(np.stack([start, pose([1, 0, 0], 90)]), com)  # on its side
+
+
+def test_the_mujoco_c_scripts_keep_jax_off_the_gpu(monkeypatch):
+    # on a GPU host JAX's GPU client takes 75% of the card at start-up; these scripts never need it
+    import importlib
+
+    import pytest
+
+    from mtran_jax import runner
+
+    class Called(Exception):
+        pass
+
+    def cpu_only():
+        raise Called
+
+    monkeypatch.setattr(runner, "cpu_only", cpu_only)
+    for name in ["basic_cpg", "connection_force", "gait_analysis", "physics_study", "snapshots", "terrains"]:
+        with pytest.raises(Called):
+            importlib.import_module(name).main([])
