@@ -2,7 +2,8 @@
 # Device call (about 9 min, the whole host). 1) GPU determinism across processes and through a resume
 # (the package default). 2) What the deterministic flag costs for (a) at 1,500 (evaluation only, 1.5 s
 # episodes, best of 3). 3) The wheel at 150, 1,500, 4,096 and the thread at 1,500, 4,096 against the CPU
-# backend at 150 and 1,500, without the flag like the other tables of RESULTS.md. Each step writes its
+# backend at 150 and 1,500, without the flag like the other tables of RESULTS.md; 4) the thread with its
+# tree rooted at its centre (physics.root=centre) at 150 and 1,500. Each step writes its
 # results under $OUT as it goes (repeat.txt, fast.json, deterministic.json, wheel.json, thread.json).
 set -u
 export PYTHONUNBUFFERED=1 XLA_FLAGS="--xla_gpu_triton_gemm_any=true"
@@ -29,8 +30,11 @@ t0=$SECONDS; MTRAN_DETERMINISTIC=0 timeout 80 $B --configs four_legged --pops 15
   > $OUT/bench.log 2>&1; echo "fast: rc=$? $((SECONDS - t0)) s" >> $OUT/repeat.txt
 t0=$SECONDS; timeout 80 $B --configs four_legged --pops 1500 --cpu-pops --out $OUT/deterministic.json >> $OUT/bench.log 2>&1
 echo "deterministic: rc=$? $((SECONDS - t0)) s" >> $OUT/repeat.txt
-t0=$SECONDS; MTRAN_DETERMINISTIC=0 timeout $((520 - (SECONDS - start) - 110)) $B --configs wheel --pops 150 1500 4096 \
+t0=$SECONDS; MTRAN_DETERMINISTIC=0 timeout $((560 - (SECONDS - start) - 200)) $B --configs wheel --pops 150 1500 4096 \
   --cpu-pops 150 1500 --out $OUT/wheel.json >> $OUT/bench.log 2>&1; echo "wheel: rc=$? $((SECONDS - t0)) s" >> $OUT/repeat.txt
-t0=$SECONDS; MTRAN_DETERMINISTIC=0 timeout $((530 - (SECONDS - start))) $B --configs thread --pops 1500 4096 \
+t0=$SECONDS; MTRAN_DETERMINISTIC=0 timeout $((560 - (SECONDS - start) - 80)) $B --configs thread --pops 150 1500 4096 \
   --cpu-pops 1500 --out $OUT/thread.json >> $OUT/bench.log 2>&1; echo "thread: rc=$? $((SECONDS - t0)) s" >> $OUT/repeat.txt
+t0=$SECONDS; MTRAN_DETERMINISTIC=0 timeout $((560 - (SECONDS - start))) $B --configs thread --pops 150 1500 --cpu-pops \
+  --set physics.root=centre --out $OUT/thread_centre.json >> $OUT/bench.log 2>&1
+echo "thread, root centre: rc=$? $((SECONDS - t0)) s" >> $OUT/repeat.txt
 cat $OUT/repeat.txt; echo "call: $((SECONDS - start)) s"

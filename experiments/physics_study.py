@@ -38,6 +38,7 @@ VARIANTS = {
         ("iterations 2, ls 4", {"physics.iterations": 2, "physics.ls_iterations": 4}),
         ("box blocks", {"physics.collision": "box"}),
         ("euler", {"physics.integrator": "euler"}),
+        ("tree rooted at its centre", {"physics.root": "centre"}),
     ],
 }
 
@@ -84,11 +85,13 @@ def main(argv=None):
             "configuration": frozen["configuration"],
             "weights": np.asarray(g.weights).tolist(),
             "init": np.asarray(g.init).tolist(),
+            "settings": frozen["settings"],
         }
         (args.out / "genomes.json").write_text(json.dumps(doc))
     else:
         doc = json.loads(args.genomes.read_text())
     config_data = doc["configuration"]
+    base = settings.load(saved=doc.get("settings"))  # the run's own settings (older files: the defaults)
     g = Genome(jnp.asarray(doc["weights"], jnp.int8)[: args.top], jnp.asarray(doc["init"], jnp.float32)[: args.top])
     result = {"seconds": args.seconds, "genomes": int(g.weights.shape[0]), "studies": {}}
     lines = []
@@ -96,7 +99,7 @@ def main(argv=None):
         rows = []
         ref = None
         for label, pairs in VARIANTS[study]:
-            cfg = settings.override(settings.defaults(), {"episode.seconds": args.seconds, **pairs})
+            cfg = settings.override(base, {"episode.seconds": args.seconds, **pairs})
             r = evaluate(config_data, cfg, g)
             if ref is None:
                 ref = r

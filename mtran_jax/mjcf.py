@@ -96,6 +96,33 @@ def _rel(parent, child):
     return pr.T @ (cp - pp), pr.T @ cr
 
 
+def _height(children: dict[int, list], root: int) -> int:
+    """Depth of the body tree hung from block ``root``: a module edge adds its link and a block."""
+    depth, todo, best = {root: 1}, [root], 1
+    while todo:
+        node = todo.pop()
+        for other, kind in children.get(node, []):
+            if other not in depth:
+                depth[other] = depth[node] + (1 if kind == "rigid" else 2)
+                best = max(best, depth[other])
+                todo.append(other)
+    return best
+
+
+def tree_root(morph: Morphology, where: str = "first") -> int:
+    """The block the body tree hangs from: block 0 (``first``) or the spanning tree's centre, the
+    block that makes the tree shallowest (``centre``; MJX loops over tree levels, so depth is its
+    compile size and its sequential work per step)."""
+    if where == "first":
+        return 0
+    edges, _ = _spanning_tree(morph)
+    children: dict[int, list] = {}
+    for a, b, kind in edges:
+        children.setdefault(a, []).append((b, kind))
+        children.setdefault(b, []).append((a, kind))
+    return min(range(morph.num), key=lambda n: (_height(children, n), n))
+
+
 class _Writer:
     def __init__(self, morph: Morphology, cfg: Settings):
         self.morph, self.cfg = morph, cfg
@@ -233,7 +260,7 @@ def build_xml(
     w = _Writer(morph, cfg)
     phy, mot = cfg["physics"], cfg["motor"]
     robot_mask = (3, 3) if phy["module_collision"] else (2, 1)
-    root = 0
+    root = tree_root(morph, phy["root"])
     w.body(root, None, "    ", None, None)
     if len(w.visited) != morph.num + len(morph.modules):
         raise ConfigurationError(f"{morph.name}: structure falls apart (tree did not reach every block)")

@@ -21,6 +21,7 @@ _CHOICES = {
     "physics.integrator": ("euler", "implicitfast", "rk4", "implicit"),
     "physics.solver": ("newton", "cg"),
     "physics.collision": ("mesh", "box"),
+    "physics.root": ("first", "centre"),
     "physics.terrain": ("normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"),
     "episode.heading": ("free", "fixed"),
     "ga.network": ("global", "local"),

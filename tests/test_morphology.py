@@ -201,3 +201,24 @@ def test_preset_files_say_what_is_sourced():
     for name in PRESETS:
         data = json.loads(json.dumps(morphology.read(name)))
         assert data["notes"] and data["description"]
+
+
+def _pairwise_distances(morph, root: str, angles) -> np.ndarray:
+    mjm = mjcf.build_model(morph, settings.override(settings.defaults(), {"physics.root": root}))
+    d = mujoco.MjData(mjm)
+    for jn, a in zip(morph.joint_names(), angles, strict=True):
+        d.qpos[mjm.joint(jn).qposadr[0]] = a
+    mujoco.mj_kinematics(mjm, d)
+    names = sorted(mjm.body(i).name for i in range(1, mjm.nbody))
+    p = np.array([d.xpos[mjm.body(n).id] for n in names])
+    return np.linalg.norm(p[:, None] - p[None], axis=-1)
+
+
+@pytest.mark.parametrize("name", ["thread", "wheel"])
+def test_rooting_the_tree_at_its_centre_keeps_the_robot_the_same(name):
+    morph = morphology.load(name)
+    assert mjcf.tree_root(morph, "first") == 0 and mjcf.tree_root(morph, "centre") == 3  # a path of 4 / 6 modules
+    angles = np.random.default_rng(0).uniform(-1.0, 1.0, morph.num)  # same joint angles, other root body
+    np.testing.assert_allclose(
+        _pairwise_distances(morph, "centre", angles), _pairwise_distances(morph, "first", angles), atol=1e-12
+    )
