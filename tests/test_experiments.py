@@ -190,3 +190,29 @@ def test_the_mujoco_c_scripts_keep_jax_off_the_gpu(monkeypatch):
     for name in ["basic_cpg", "connection_force", "gait_analysis", "physics_study", "snapshots", "terrains"]:
         with pytest.raises(Called):
             importlib.import_module(name).main([])
+
+
+def test_backend_replay_evaluates_a_genome_on_both_backends(tmp_path):
+    import backend_replay
+    import jax
+    import pytest
+
+    from mtran_jax import genome, settings
+    from mtran_jax.errors import MtranError
+
+    cfg = settings.defaults()
+    g = genome.population(jax.random.key(3), 1, 4, cfg)
+    best = {
+        "configuration": "two_module",
+        "fitness": None,
+        "genome": genome.to_json(genome.Genome(g.weights[0], g.init[0])),
+    }
+    (tmp_path / "best.json").write_text(json.dumps(best))
+    doc = backend_replay.main(["--best", str(tmp_path / "best.json"), "--seconds", "1", "--out", str(tmp_path)])
+    (row,) = doc["rows"]
+    assert row["cpu"]["valid"] and row["mjx"]["valid"]
+    assert abs(row["mjx"]["fitness"] - row["cpu"]["fitness"]) < 0.05 * abs(row["cpu"]["fitness"]) + 1.0
+    assert "two_module" in (tmp_path / "backend_replay.md").read_text()
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(MtranError, match="bad.json: not a readable best.json"):
+        backend_replay.main(["--best", str(tmp_path / "bad.json"), "--out", str(tmp_path)])
