@@ -116,6 +116,7 @@ def main(argv=None):
             "seed": seeds[best_run],
             "fitness": r.best[best_run]["fitness"],
             "genome": genome.to_json(g),
+            "settings": cfg,
         }
         (args.out / name / "best.json").write_text(json.dumps(doc))
         rows.append(

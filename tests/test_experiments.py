@@ -47,6 +47,8 @@ def test_fig8_tables_runs_at_a_tiny_size(tmp_path):
     )
     d = json.loads((tmp_path / "fig8_tables.json").read_text())
     assert d["rows"][0]["config"] == "thread" and (tmp_path / "fig8_fitness.png").exists()
+    best = json.loads((tmp_path / "thread" / "best.json").read_text())
+    assert best["settings"]["episode"]["seconds"] == 0.45  # replays run under the run's own settings
 
 
 def test_motor_calibration_runs_at_a_tiny_size(tmp_path):
