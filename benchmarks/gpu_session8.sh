@@ -25,12 +25,7 @@ E="taskset -c 0-3 python3 -m mtran_jax.cli evolve four_legged --population 150 -
 timeout 80 $E --generations 4 --out /tmp/r1 && timeout 50 $E --generations 4 --out /tmp/r2 \
   && timeout 50 $E --generations 2 --out /tmp/r3 && timeout 50 taskset -c 0-3 python3 -m mtran_jax.cli evolve \
   --resume /tmp/r3 --generations 4 --quiet
-python3 - <<'PY' > $OUT/repeat.txt 2>&1
-import json
-rows = {r: [{k: v for k, v in json.loads(l).items() if k != "seconds"} for l in open(f"/tmp/{r}/metrics.jsonl")] for r in ("r1", "r2", "r3")}
-print(json.dumps({"generations": [len(v) for v in rows.values()], "second process equals first": rows["r2"] == rows["r1"],
-                  "resumed equals uninterrupted": rows["r3"] == rows["r1"]}))
-PY
+python3 benchmarks/same_metrics.py /tmp/r1 /tmp/r2 /tmp/r3 > $OUT/repeat.txt 2>&1  # r2: a second process, r3: resumed
 echo "repeat: $((SECONDS - t0)) s" >> $OUT/repeat.txt
 wait
 tar czf $OUT/six_legged.tgz -C /tmp/fig8 runs/six_legged

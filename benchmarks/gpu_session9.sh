@@ -19,12 +19,7 @@ step 150 $E --generations 4 --out /tmp/r1
 step 90 $E --generations 4 --out /tmp/r2
 step 90 $E --generations 2 --out /tmp/r3
 step 90 python3 -m mtran_jax.cli evolve --resume /tmp/r3 --generations 4 --quiet
-python3 - <<'PY' >> $OUT/repeat.txt 2>&1
-import json
-rows = {r: [{k: v for k, v in json.loads(l).items() if k != "seconds"} for l in open(f"/tmp/{r}/metrics.jsonl")] for r in ("r1", "r2", "r3")}
-print(json.dumps({"generations": [len(v) for v in rows.values()], "second process equals first": rows["r2"] == rows["r1"],
-                  "resumed equals uninterrupted": rows["r3"] == rows["r1"]}))
-PY
+python3 benchmarks/same_metrics.py /tmp/r1 /tmp/r2 /tmp/r3 >> $OUT/repeat.txt 2>&1  # r2: a second process, r3: resumed
 unset JAX_COMPILATION_CACHE_DIR
 cd benchmarks
 B="python3 throughput.py --seconds 1.5 --repeats 3"

@@ -45,7 +45,7 @@ VARIANTS = {
 
 def top_genomes(run: Path, k: int) -> tuple[dict, Genome]:
     frozen = json.loads((run / "config.json").read_text())
-    cfg = frozen["settings"]
+    cfg = settings.load(saved=frozen["settings"])  # completed with defaults for keys it lacks
     morph = morphology.parse(frozen["configuration"])
     opt = optimizers.make(frozen["optimizer"], cfg, morph)
     like = runner.init_state(opt, frozen["seeds"], morph.num)

@@ -96,6 +96,15 @@ def _rel(parent, child):
     return pr.T @ (cp - pp), pr.T @ cr
 
 
+def _adjacency(edges) -> dict[int, list]:
+    """Each block's tree neighbours, with the kind of edge ("module" or "rigid")."""
+    children: dict[int, list] = {}
+    for a, b, kind in edges:
+        children.setdefault(a, []).append((b, kind))
+        children.setdefault(b, []).append((a, kind))
+    return children
+
+
 def _height(children: dict[int, list], root: int) -> int:
     """Depth of the body tree hung from block ``root``: a module edge adds its link and a block."""
     depth, todo, best = {root: 1}, [root], 1
@@ -115,11 +124,7 @@ def tree_root(morph: Morphology, where: str = "first") -> int:
     compile size and its sequential work per step)."""
     if where == "first":
         return 0
-    edges, _ = _spanning_tree(morph)
-    children: dict[int, list] = {}
-    for a, b, kind in edges:
-        children.setdefault(a, []).append((b, kind))
-        children.setdefault(b, []).append((a, kind))
+    children = _adjacency(_spanning_tree(morph)[0])
     return min(range(morph.num), key=lambda n: (_height(children, n), n))
 
 
@@ -131,10 +136,7 @@ class _Writer:
         self.h = mod["pitch"] / 2 - mod["shrink"]
         self.blocks, self.links = _poses(morph, self.pitch)
         self.edges, self.closures = _spanning_tree(morph)
-        self.children: dict[int, list] = {}
-        for a, b, kind in self.edges:
-            self.children.setdefault(a, []).append((b, kind))
-            self.children.setdefault(b, []).append((a, kind))
+        self.children = _adjacency(self.edges)
         self.mot, self.phy = mot, phy
         self.lines: list[str] = []
         self.visited: set[int] = set()

@@ -90,3 +90,14 @@ def test_determinism_check_runs_and_finds_the_cpu_repeatable(tmp_path):
     saved = json.loads(out.read_text())
     assert len(saved["fitness"]) == 4 and all(math.isfinite(f) for f in saved["fitness"])
     assert doc["identical_in_process"] and doc["max_abs_difference"] == 0.0  # XLA:CPU is deterministic
+
+
+def test_same_metrics_ignores_wall_time_and_sees_any_other_difference(tmp_path):
+    import same_metrics
+
+    for name, best in [("a", 1.0), ("b", 1.0), ("c", 1.5)]:
+        (tmp_path / name).mkdir()
+        rows = [{"generation": 1, "best": best, "seconds": float(ord(name))}]
+        (tmp_path / name / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
+    doc = same_metrics.main([str(tmp_path / n) for n in "abc"])
+    assert doc == {"generations": [1, 1, 1], "equal to the first": [True, False]}
