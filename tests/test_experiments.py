@@ -2,7 +2,8 @@ import json
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "experiments"))
+EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
+sys.path.insert(0, str(EXPERIMENTS))
 
 
 def test_basic_cpg_runs_and_writes_its_figure_and_table(tmp_path):
@@ -194,27 +195,20 @@ def test_the_mujoco_c_scripts_keep_jax_off_the_gpu(monkeypatch):
             importlib.import_module(name).main([])
 
 
-def test_backend_replay_evaluates_a_genome_on_both_backends(tmp_path):
+def test_backend_replay_an_evolved_walker_moves_the_same_on_both_backends(tmp_path):
+    # the committed paper-scale thread gait: contact-rich, so agreement is no trivial one
     import backend_replay
-    import jax
     import pytest
 
-    from mtran_jax import genome, settings
     from mtran_jax.errors import MtranError
 
-    cfg = settings.defaults()
-    g = genome.population(jax.random.key(3), 1, 4, cfg)
-    best = {
-        "configuration": "two_module",
-        "fitness": None,
-        "genome": genome.to_json(genome.Genome(g.weights[0], g.init[0])),
-    }
-    (tmp_path / "best.json").write_text(json.dumps(best))
-    doc = backend_replay.main(["--best", str(tmp_path / "best.json"), "--seconds", "1", "--out", str(tmp_path)])
+    best = EXPERIMENTS / "results" / "fig8_paper_calibrated" / "thread" / "best.json"
+    doc = backend_replay.main(["--best", str(best), "--seconds", "1.5", "--out", str(tmp_path)])
     (row,) = doc["rows"]
     assert row["cpu"]["valid"] and row["mjx"]["valid"]
-    assert abs(row["mjx"]["fitness"] - row["cpu"]["fitness"]) < 0.05 * abs(row["cpu"]["fitness"]) + 1.0
-    assert "two_module" in (tmp_path / "backend_replay.md").read_text()
+    assert row["cpu"]["speed_cm_s"] > 5.0  # it walks
+    assert abs(row["fitness_change"]) < 0.05 and abs(row["speed_change"]) < 0.05
+    assert "thread" in (tmp_path / "backend_replay.md").read_text()
     (tmp_path / "bad.json").write_text("{")
     with pytest.raises(MtranError, match="bad.json: not a readable best.json"):
         backend_replay.main(["--best", str(tmp_path / "bad.json"), "--out", str(tmp_path)])
