@@ -81,12 +81,13 @@ def main(argv=None):
                         "run_s": r["run_s"],
                         "steps_per_s": steps / r["run_s"],
                         "s_per_generation_15s": r["run_s"] * 15 / args.seconds,
+                        "compile_s": r.get("compile_s"),  # MJX only: lower + compile of the episode
                     }
                 )
                 print(json.dumps(rows[-1]), flush=True)
-    (args.out / "cost_model.json").write_text(
-        json.dumps({"host": host, "seconds_timed": args.seconds, "rows": rows}, indent=1)
-    )
+                (args.out / "cost_model.json").write_text(  # after each row, so a cut run keeps its points
+                    json.dumps({"host": host, "seconds_timed": args.seconds, "rows": rows}, indent=1)
+                )
     plot(args.out / "cost_model.png", rows, f"{host['device']}, {host['cores']} cores")
 
 
