@@ -1,4 +1,4 @@
-"""Throughput against population from throughput.py JSON files (one line per config/backend).
+"""Throughput against population from throughput.py JSON files (one line per config/backend, merged over files).
 
 python benchmarks/plot_throughput.py benchmarks/results/h100_2026-12-12/four_legged.json --out PNG
 """
@@ -21,21 +21,25 @@ def main(argv=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
-    device = ""
+    # one line per config and backend across all the files (a point measured twice: the first file's)
+    series: dict[tuple[str, str], dict[int, float]] = {}
+    devices = []
     for f in args.files:
         d = json.loads(f.read_text())
-        device = d["host"]["device"]
-        for backend in args.backends:
-            for config in sorted({r["config"] for r in d["rows"]}):
-                pts = [
-                    (r["population"], r[backend]["steps_per_s"])
-                    for r in d["rows"]
-                    if r["config"] == config and "steps_per_s" in r.get(backend, {})
-                ]
-                if pts:
-                    x, y = zip(*sorted(pts), strict=True)
-                    ax.plot(x, y, "o-", label=f"{config}, {backend}")
+        devices.append(d["host"]["device"])
+        extra = " ".join(d.get("settings", []))  # a lever's rows are their own line
+        for r in d["rows"]:
+            for backend in args.backends:
+                if "steps_per_s" in r.get(backend, {}):
+                    key = (f"{r['config']} {extra}".strip(), backend)
+                    series.setdefault(key, {}).setdefault(r["population"], r[backend]["steps_per_s"])
+    fig, ax = plt.subplots(figsize=(6, 3.6), dpi=100)
+    configs = sorted({c for c, _ in series})
+    for (config, backend), pts in sorted(series.items()):
+        x, y = zip(*sorted(pts.items()), strict=True)
+        style = "o-" if backend == "mjx" else "s--"
+        ax.plot(x, y, style, color=f"C{configs.index(config)}", label=f"{config}, {backend}")
+    device = ", ".join(sorted(set(devices)))
     ax.set_xscale("log")
     ax.set_xlabel("population (batch)")
     ax.set_ylabel("physics steps / s")
