@@ -4,9 +4,14 @@ Times one episode of ``--seconds`` for each configuration and population; physic
 steps/s = population x control steps x substeps / wall time; seconds per generation of
 15 s episodes are the measured time scaled by 15 / seconds (said so in the output).
 Compile time (lower + compile) is reported apart from the steady state (best of
-``--repeats`` runs). Writes one JSON with the host, card and versions.
+``--repeats`` runs). Writes one JSON with the host, card and versions. With ``--set`` (a speed
+lever), it also prints the fidelity of the lever: fixed sets of evolved genomes (``--fidelity``, by
+default the committed gaits of (a), thread and wheel, 8 each) evaluated under the reference settings
+and under the lever, on the backend timed, 15 s episodes; a lever that moves fitness or speed by more
+than 5% is not a default.
 
   python benchmarks/throughput.py --configs four_legged --pops 150 1500 --out bench.json
+  python benchmarks/throughput.py --pops 4096 --set physics.collision=box
 """
 
 from __future__ import annotations
@@ -23,7 +28,13 @@ import mujoco
 import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import cpu_backend, episode, genome, mjcf, morphology, rollout, settings
+from mtran_jax import cpu_backend, episode, fidelity, genome, mjcf, morphology, rollout, settings
+from mtran_jax.errors import MtranError
+
+_STUDIES = os.path.join(os.path.dirname(__file__), "..", "experiments", "results")
+GAITS = [
+    os.path.join(_STUDIES, d, "genomes.json") for d in ("physics_study", "physics_study_thread", "physics_study_wheel")
+]
 
 
 def host_info() -> dict:
@@ -112,6 +123,14 @@ def main(argv=None) -> dict:
     ap.add_argument(
         "--devices", nargs="+", type=int, default=[0], help="local devices MJX shards over, one row each (0: all)"
     )
+    ap.add_argument(
+        "--fidelity",
+        nargs="+",
+        default=GAITS,
+        help="genomes.json or best.json files whose gaits a --set lever must keep (default: the committed (a), "
+        "thread and wheel gaits; 'none': skip)",
+    )
+    ap.add_argument("--fidelity-seconds", type=float, default=15.0)
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     if args.cache_dir:
@@ -119,6 +138,8 @@ def main(argv=None) -> dict:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
         jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     cfg = settings.override(settings.defaults(), [f"episode.seconds={args.seconds}", *args.set])
+    check = args.set and args.fidelity != ["none"]
+    gaits = [fidelity.load_genomes(p) for p in args.fidelity] if check else []  # a bad file fails before the timing
     result = {
         "host": host_info(),
         "seconds_timed": args.seconds,
@@ -164,8 +185,40 @@ def main(argv=None) -> dict:
             result["rows"].append(row)
             print(json.dumps(row), flush=True)
             save()
+    if gaits:
+        backend = "cpu" if args.no_mjx else "mjx"
+        docs = [
+            lever_fidelity(p, g, args.set, args.fidelity_seconds, backend)
+            for p, g in zip(args.fidelity, gaits, strict=True)
+        ]
+        result["fidelity"] = {"keeps": all(d["keeps"] for d in docs), "gaits": docs}
+        print(f"{' '.join(args.set)}: " + ("keeps every gait set" if result["fidelity"]["keeps"] else "not a default"))
+        save()
     return result
 
 
+def lever_fidelity(path: str, gaits, pairs: list[str], seconds: float, backend: str) -> dict:
+    """The gaits of ``path`` (loaded: ``gaits``) under their own settings and under the lever ``pairs``."""
+    morph, saved, g = gaits
+    ref_cfg = settings.override(settings.load(saved=saved), {"episode.seconds": seconds})
+    ref = fidelity.evaluate(morph, ref_cfg, g, backend)
+    new = fidelity.evaluate(morph, settings.override(ref_cfg, pairs), g, backend)
+    doc = {"genomes": path, "configuration": morph.name, "seconds": seconds, "backend": backend}
+    doc |= {"reference": ref, "lever": new, **fidelity.compare(ref, new)}
+    ref_f, ref_s = float(np.median(ref["fitness"])), 100 * float(np.median(ref["speed"]))
+    print(
+        f"fidelity of {' '.join(pairs)} on {len(ref['fitness'])} {morph.name} gaits ({seconds:g} s, {backend}): "
+        f"median fitness {ref_f:.1f} -> {doc['median_fitness']:.1f} (per-genome change "
+        f"{100 * doc['median_rel_fitness_change']:.1f}%), speed {ref_s:.2f} -> {doc['median_speed_cm_s']:.2f} cm/s "
+        f"({100 * doc['median_rel_speed_change']:.1f}%), valid {doc['valid']}/{len(ref['valid'])}: "
+        + ("keeps the gaits" if doc["keeps"] else f"moves them by more than {100 * fidelity.RULE:g}%: not a default"),
+        flush=True,
+    )
+    return doc
+
+
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except MtranError as e:
+        raise SystemExit(f"throughput: {e}") from None

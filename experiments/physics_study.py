@@ -21,7 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import cpu_backend, episode, mjcf, morphology, optimizers, runner, settings
+from mtran_jax import fidelity, morphology, optimizers, runner, settings
 from mtran_jax.checkpoint import Checkpoints
 from mtran_jax.genome import Genome
 
@@ -54,19 +54,6 @@ def top_genomes(run: Path, k: int) -> tuple[dict, Genome]:
     return frozen, Genome(jnp.asarray(pop[0][0, :k]), jnp.asarray(pop[1][0, :k]))
 
 
-def evaluate(config_data, cfg, genomes) -> dict:
-    morph = morphology.parse(config_data)
-    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
-    ev = cpu_backend.CpuEvaluator(mjm, episode.make_episode(mjm, morph, cfg))
-    m = ev.evaluate(genomes)
-    ev.close()
-    return {
-        "fitness": np.asarray(m.fitness).tolist(),
-        "speed": np.asarray(m.speed).tolist(),
-        "valid": np.asarray(m.valid).tolist(),
-    }
-
-
 def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -90,7 +77,7 @@ def main(argv=None):
         (args.out / "genomes.json").write_text(json.dumps(doc))
     else:
         doc = json.loads(args.genomes.read_text())
-    config_data = doc["configuration"]
+    morph = morphology.parse(doc["configuration"])
     base = settings.load(saved=doc.get("settings"))  # the run's own settings (older files: the defaults)
     g = Genome(jnp.asarray(doc["weights"], jnp.int8)[: args.top], jnp.asarray(doc["init"], jnp.float32)[: args.top])
     result = {"seconds": args.seconds, "genomes": int(g.weights.shape[0]), "studies": {}}
@@ -100,21 +87,10 @@ def main(argv=None):
         ref = None
         for label, pairs in VARIANTS[study]:
             cfg = settings.override(base, {"episode.seconds": args.seconds, **pairs})
-            r = evaluate(config_data, cfg, g)
+            r = fidelity.evaluate(morph, cfg, g, "cpu")
             if ref is None:
                 ref = r
-            f, f0 = np.array(r["fitness"]), np.array(ref["fitness"])
-            s, s0 = np.array(r["speed"]), np.array(ref["speed"])
-            row = {
-                "setting": label,
-                "pairs": pairs,
-                **r,
-                "median_fitness": float(np.median(f)),
-                "median_speed_cm_s": float(100 * np.median(s)),
-                "median_rel_fitness_change": float(np.median(np.abs(f - f0) / np.abs(f0))),
-                "median_rel_speed_change": float(np.median(np.abs(s - s0) / np.abs(s0))),
-                "valid": int(np.sum(r["valid"])),
-            }
+            row = {"setting": label, "pairs": pairs, **r, **fidelity.compare(ref, r)}
             rows.append(row)
             print(json.dumps({k: row[k] for k in row if k not in ("fitness", "speed")}), flush=True)
         result["studies"][study] = rows

@@ -101,3 +101,24 @@ def test_same_metrics_ignores_wall_time_and_sees_any_other_difference(tmp_path):
         (tmp_path / name / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
     doc = same_metrics.main([str(tmp_path / n) for n in "abc"])
     assert doc == {"generations": [1, 1, 1], "equal to the first": [True, False]}
+
+
+def test_a_lever_prints_its_fidelity_on_fixed_evolved_gaits(tmp_path, capsys):
+    import pytest
+    import throughput
+
+    from mtran_jax.errors import MtranError
+
+    best = Path(__file__).resolve().parents[1] / "experiments/results/fig8_paper_calibrated/thread/best.json"
+    common = ["--configs", "two_module", "--pops", "4", "--cpu-pops", "--no-mjx", "--seconds", "0.15"]
+    common += ["--fidelity", str(best), "--fidelity-seconds", "1.5"]
+    same = throughput.main([*common, "--set", "physics.timestep=0.005"])["fidelity"]  # the default value
+    assert same["keeps"] and same["gaits"][0]["median_rel_fitness_change"] == 0.0 and same["gaits"][0]["valid"] == 1
+    euler = throughput.main([*common, "--set", "physics.integrator=euler", "--out", str(tmp_path / "e.json")])
+    (f,) = json.loads((tmp_path / "e.json").read_text())["fidelity"]["gaits"]
+    assert f == json.loads(json.dumps(euler["fidelity"]["gaits"][0])) and f["configuration"] == "thread"
+    assert f["median_rel_fitness_change"] > 0 and math.isfinite(f["median_speed_cm_s"]) and f["backend"] == "cpu"
+    assert "fidelity of physics.integrator=euler on 1 thread gaits" in capsys.readouterr().out
+    (tmp_path / "bad.json").write_text('{"configuration": "thread"}')
+    with pytest.raises(MtranError, match="bad.json: neither a best.json"):
+        throughput.main([*common[:-4], "--fidelity", str(tmp_path / "bad.json"), "--set", "physics.integrator=euler"])

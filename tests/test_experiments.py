@@ -212,3 +212,16 @@ def test_backend_replay_an_evolved_walker_moves_the_same_on_both_backends(tmp_pa
     (tmp_path / "bad.json").write_text("{")
     with pytest.raises(MtranError, match="bad.json: not a readable best.json"):
         backend_replay.main(["--best", str(tmp_path / "bad.json"), "--out", str(tmp_path)])
+
+
+def test_physics_study_compares_levers_on_committed_gaits(tmp_path):
+    import physics_study
+
+    genomes = EXPERIMENTS / "results" / "physics_study_thread" / "genomes.json"
+    args = ["--genomes", str(genomes), "--top", "2", "--seconds", "0.9", "--study", "levers", "--out", str(tmp_path)]
+    physics_study.main(args)
+    rows = json.loads((tmp_path / "physics_study.json").read_text())["studies"]["levers"]
+    assert [r["setting"] for r in rows] == [label for label, _ in physics_study.VARIANTS["levers"]]
+    assert rows[0]["keeps"] and rows[0]["median_rel_fitness_change"] == 0.0 and rows[0]["valid"] == 2
+    assert not rows[1]["keeps"]  # one solver iteration breaks these gaits (0 of 8 valid at 15 s)
+    assert "| box blocks |" in (tmp_path / "physics_study.md").read_text()

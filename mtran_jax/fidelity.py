@@ -1,0 +1,70 @@
+"""Does a setting keep the simulated gaits? A fixed set of genomes is evaluated under reference
+settings and under changed ones; the per-genome relative change of fitness (eq. 7) and of speed
+decides (a setting that moves either median by more than ``RULE`` is not a default).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import episode, genome, mjcf, morphology, runner
+from .errors import MtranError
+
+RULE = 0.05  # issue 5: a speed setting may move fitness or speed by at most 5%
+
+
+def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.Morphology, dict | None, genome.Genome]:
+    """(structure, saved settings or None, genomes) of a genomes.json (physics_study) or a best.json."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise MtranError(f"{path}: not a readable genomes file ({type(e).__name__})") from None
+    if not isinstance(doc, dict) or "configuration" not in doc or not ({"genome", "weights"} & set(doc)):
+        raise MtranError(f"{path}: neither a best.json ('genome') nor a genomes.json ('weights', 'init')")
+    c = doc["configuration"]
+    morph = morphology.parse(c, str(path)) if isinstance(c, dict) else morphology.load(c)
+    if "genome" in doc:
+        g = genome.from_json(doc["genome"], morph.num)
+        g = genome.Genome(g.weights[None], g.init[None])  # a population of one
+    else:
+        g = genome.Genome(jnp.asarray(doc["weights"], jnp.int8), jnp.asarray(doc["init"], jnp.float32))
+    if top is not None:
+        g = genome.Genome(g.weights[:top], g.init[:top])
+    return morph, doc.get("settings"), g
+
+
+def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend: str = "cpu") -> dict:
+    """Fitness, speed (m/s) and validity of each genome under ``cfg`` on ``backend``."""
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    run, closer = runner.make_evaluator(backend, mjm, episode.make_episode(mjm, morph, cfg))
+    m = jax.device_get(run(genomes))
+    if closer is not None:
+        closer.close()
+    return {
+        "fitness": np.asarray(m.fitness).tolist(),
+        "speed": np.asarray(m.speed).tolist(),
+        "valid": np.asarray(m.valid).tolist(),
+    }
+
+
+def compare(ref: dict, new: dict) -> dict:
+    """Medians of ``new`` and of the per-genome relative change against ``ref``; ``keeps``: within RULE
+    and no genome that was valid made invalid."""
+    f, f0 = np.array(new["fitness"]), np.array(ref["fitness"])
+    s, s0 = np.array(new["speed"]), np.array(ref["speed"])
+    df = float(np.median(np.abs(f - f0) / np.abs(f0)))
+    ds = float(np.median(np.abs(s - s0) / np.abs(s0)))
+    lost = int(np.sum(np.array(ref["valid"]) & ~np.array(new["valid"])))
+    return {
+        "median_fitness": float(np.median(f)),
+        "median_speed_cm_s": float(100 * np.median(s)),
+        "median_rel_fitness_change": df,
+        "median_rel_speed_change": ds,
+        "valid": int(np.sum(new["valid"])),
+        "keeps": bool(df <= RULE and ds <= RULE and lost == 0),
+    }
