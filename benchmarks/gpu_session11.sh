@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# Next device call (the whole host; DEADLINE seconds, default 560). 1) thread and wheel at 4,096 (MJX).
+# 2) Two solver iterations on MJX: speed of (a) at 150 and 1,500 and the lever's fidelity on the committed
+# (a), thread and wheel gaits, evaluated by MJX on the GPU (on MuJoCo C it keeps (a) and fails the others).
+# 3) The GPU cost model at 18 modules against the CPU backend at 1,500, with what time is left.
+# Without the deterministic flag (like the other speed tables). Each step writes its JSON under $OUT as it goes.
+# Usage: bash benchmarks/gpu_session11.sh [DEADLINE]
+set -u
+export PYTHONUNBUFFERED=1 XLA_FLAGS="--xla_gpu_triton_gemm_any=true" MTRAN_DETERMINISTIC=0
+start=$SECONDS
+deadline=${1:-560}  # seconds this call may run
+cap() { local l=$((deadline - (SECONDS - start))); echo $(( $1 < l ? $1 : l )); }  # a step's limit, inside the call's
+{ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv; lscpu | grep "Model name"; nproc
+  python3 -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__)"; } > $OUT/host.txt
+cd benchmarks
+B="python3 throughput.py --seconds 1.5 --repeats 3"
+step() { local name=$1 t0=$SECONDS; shift; timeout "$@" >> $OUT/bench.log 2>&1; echo "$name: rc=$? $((SECONDS - t0)) s" >> $OUT/steps.txt; }
+step large $(cap 110) $B --configs thread wheel --pops 4096 --cpu-pops --out $OUT/large.json
+step iter2 $(cap 220) $B --configs four_legged --pops 150 1500 --cpu-pops --set physics.iterations=2 \
+  --set physics.ls_iterations=4 --out $OUT/iter2.json
+step cost18 $(cap 600) python3 cost_model.py --modules 18 --pops 1500 --backends cpu mjx --out $OUT/cost_model
+cd ..
+cat $OUT/steps.txt; echo "call: $((SECONDS - start)) s"
