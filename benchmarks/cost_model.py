@@ -6,7 +6,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 from pathlib import Path
@@ -16,6 +15,7 @@ import throughput  # noqa: E402  (same folder)
 
 import mtran_jax  # noqa: F401
 from mtran_jax import episode, genome, mjcf, morphology, settings
+from mtran_jax.cli import Parser
 
 
 def chain(n: int) -> morphology.Morphology:
@@ -50,7 +50,7 @@ def plot(path: Path, rows: list[dict], device: str) -> None:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--modules", nargs="+", type=int, default=[2, 4, 8, 12, 18])
     ap.add_argument("--pops", nargs="+", type=int, default=[40])
     ap.add_argument("--backends", nargs="+", default=["cpu"], choices=["cpu", "mjx"])

@@ -10,7 +10,6 @@ prints whether the fitness arrays are identical, the largest difference, a diges
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import time
@@ -21,10 +20,11 @@ from throughput import host_info, setup
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import genome, rollout, settings
+from mtran_jax.cli import Parser
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="four_legged")
     ap.add_argument("--population", type=int, default=150)
     ap.add_argument("--seconds", type=float, default=1.5)

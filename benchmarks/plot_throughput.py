@@ -5,13 +5,14 @@ python benchmarks/plot_throughput.py benchmarks/results/h100_2026-12-12/four_leg
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
+from mtran_jax.cli import Parser
+
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("files", nargs="+", type=Path)
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--backends", nargs="+", default=["mjx"], help="which sides to plot (mjx, cpu)")

@@ -12,7 +12,6 @@ the JSON.
 
 from __future__ import annotations
 
-import argparse
 import json
 
 import numpy as np
@@ -20,6 +19,7 @@ from throughput import host_info
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import evolve, settings
+from mtran_jax.cli import Parser
 
 
 def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
@@ -43,7 +43,7 @@ def run_settings(population: int, generations: int, seconds: float):
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="four_legged")
     ap.add_argument("--seeds", type=int, default=10, help="number of runs in the batch")
     ap.add_argument("--population", type=int, default=150)

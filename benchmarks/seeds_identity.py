@@ -9,19 +9,19 @@ the batch size on ``mjx``).
 
 from __future__ import annotations
 
-import argparse
 import json
 
 from seeds_batch import run_settings
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import evolve
+from mtran_jax.cli import Parser
 
 FIELDS = ("best", "mean", "length", "width", "loss", "frequency")
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="two_module")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     ap.add_argument("--population", type=int, default=8)

@@ -16,7 +16,6 @@ than 5% is not a default.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -29,6 +28,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import cpu_backend, episode, fidelity, genome, mjcf, morphology, rollout, settings
+from mtran_jax.cli import Parser
 from mtran_jax.errors import MtranError
 
 _STUDIES = os.path.join(os.path.dirname(__file__), "..", "experiments", "results")
@@ -108,7 +108,7 @@ def time_cpu(mjm, ep, pop, nthread: int, repeats: int = 2) -> dict:
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", nargs="+", default=["four_legged"])
     ap.add_argument("--pops", nargs="+", type=int, default=[150, 1500])
     ap.add_argument(

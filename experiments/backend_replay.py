@@ -8,7 +8,6 @@ both and their relative difference.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -16,6 +15,7 @@ import jax
 
 import mtran_jax  # noqa: F401
 from mtran_jax import episode, genome, mjcf, morphology, runner, settings
+from mtran_jax.cli import Parser
 from mtran_jax.errors import MtranError
 
 
@@ -33,7 +33,7 @@ def replay(best: dict, cfg, backend: str) -> dict:
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", nargs="+", type=Path, required=True, help="best.json files")
     ap.add_argument("--settings", default=None, help="the settings file or preset the genomes evolved under")
     ap.add_argument("--seconds", type=float, default=15.0)

@@ -10,7 +10,6 @@ Fig. 5 and a JSON/markdown table of frequency and phase difference beside the pa
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -19,6 +18,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, mjcf, morphology, runner, settings, simulate
+from mtran_jax.cli import Parser
 from mtran_jax.genome import Genome
 
 PAPER = {
@@ -102,7 +102,7 @@ def figure(path, trajs):
 
 def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="experiments/results/basic_cpg")
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)

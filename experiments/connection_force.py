@@ -8,7 +8,6 @@ and slopes.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -16,13 +15,14 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, genome, mjcf, morphology, runner, settings, simulate
+from mtran_jax.cli import Parser
 
 MAGNET_N = 83.0  # Table III connecting force
 
 
 def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", type=Path, required=True, help="a best.json (configuration and genome)")
     ap.add_argument("--out", type=Path, default=Path("experiments/results/wheel_force"))
     ap.add_argument("--seconds", type=float, default=15.0)

@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -24,6 +23,7 @@ from terrains import compare, setup
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, genome, runner, settings, simulate
+from mtran_jax.cli import Parser
 
 
 def plots(out: Path, morph, traj, dt, pert, base):
@@ -72,7 +72,7 @@ def network(morph, g) -> dict:
 
 def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", type=Path, default=Path("experiments/results/four_legged_paper_h100/best.json"))
     ap.add_argument("--out", type=Path, default=Path("experiments/results/gait_a"))
     ap.add_argument("--seconds", type=float, default=15.0)

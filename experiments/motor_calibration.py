@@ -11,12 +11,13 @@ ships as the settings preset ``calibrated`` (``--settings calibrated``).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 from pathlib import Path
 
 import fig8_tables
+
+from mtran_jax.cli import Parser
 
 VARIANTS = {  # name: settings changed
     "table_iii": [],  # ω0 0.5π, Ts 1.9 (the defaults)
@@ -27,7 +28,7 @@ VARIANTS = {  # name: settings changed
 
 
 def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("experiments/results/motor_calibration"))
     ap.add_argument("--configs", nargs="+", default=["four_legged", "six_legged", "h_shaped"])
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))

@@ -6,7 +6,6 @@ neighbouring modules, against the free (global) GA on the same seeds, for config
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -14,12 +13,13 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import evolve, runner, settings
+from mtran_jax.cli import Parser
 
 VARIANTS = {"global (free)": {}, "symmetric (§V-A)": {"ga.symmetric": True}, "local (§V-B)": {"ga.network": "local"}}
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("experiments/results/network_variants"))
     ap.add_argument("--config", default="four_legged")
     ap.add_argument("--seeds", default="0-2")

@@ -12,7 +12,6 @@ reference. Rule used for defaults: a setting that moves either median by more th
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import fidelity, morphology, optimizers, runner, settings
 from mtran_jax.checkpoint import Checkpoints
+from mtran_jax.cli import Parser
 from mtran_jax.genome import Genome
 
 VARIANTS = {
@@ -56,7 +56,7 @@ def top_genomes(run: Path, k: int) -> tuple[dict, Genome]:
 
 def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     src = ap.add_mutually_exclusive_group(required=True)
     src.add_argument("--run", type=Path)
     src.add_argument("--genomes", type=Path, help="JSON written by a previous call (genomes + configuration)")

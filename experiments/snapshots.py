@@ -12,7 +12,6 @@ angles along the CPG order.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, genome, mjcf, morphology, runner, settings, simulate
+from mtran_jax.cli import Parser
 from mtran_jax.errors import MtranError
 
 
@@ -89,7 +89,7 @@ def describe(best: Path, path: str | None, seconds: float, frames: int, out: Pat
 
 def main(argv=None) -> dict:
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", nargs="+", type=Path, required=True, help="best.json files (fig8_tables writes them)")
     ap.add_argument("--settings", default=None, help="the settings file or preset the genomes evolved under")
     ap.add_argument("--seconds", type=float, default=15.0)

@@ -12,7 +12,6 @@ side) and the amplitude of the gait's widest joint (does the CPG change its step
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
@@ -20,6 +19,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, genome, mjcf, morphology, runner, settings, simulate
+from mtran_jax.cli import Parser
 
 TERRAINS = ["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"]
 
@@ -106,7 +106,7 @@ def table(name: str, joint: str, rows: list[dict]) -> list[str]:
 
 def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", type=Path, nargs="+", required=True, help="best.json of each gait")
     ap.add_argument("--out", type=Path, default=Path("experiments/results/terrains"))
     ap.add_argument("--seconds", type=float, default=15.0)

@@ -18,7 +18,7 @@ DEFAULT_JOB = {"config": "four_legged", "ga.population": 40, "ga.generations": 5
 PAPER = {"ga.population": 150, "ga.generations": 150, "episode.seconds": 15.0}
 
 
-class _Parser(argparse.ArgumentParser):
+class Parser(argparse.ArgumentParser):
     """argparse whose errors are one line, with a suggestion for a misspelt option."""
 
     def error(self, message: str):
@@ -269,8 +269,11 @@ def cmd_bench(args) -> int:
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "throughput.py"
     if not script.exists():
         raise MtranError("mtran bench needs the source checkout (benchmarks/throughput.py)")
-    sys.argv = [str(script), *args.rest]
-    runpy.run_path(str(script), run_name="__main__")
+    sys.path.insert(0, str(script.parent))
+    try:
+        runpy.run_path(str(script), run_name="mtran_bench")["main"](args.rest)  # its errors: mtran bench's
+    finally:
+        sys.path.remove(str(script.parent))
     return 0
 
 
@@ -284,8 +287,8 @@ def _common(p, settings=True):
 
 
 def parser() -> argparse.ArgumentParser:
-    ap = _Parser(prog="mtran", description="Automatic locomotion design for M-TRAN II modular robots.")
-    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=_Parser)
+    ap = Parser(prog="mtran", description="Automatic locomotion design for M-TRAN II modular robots.")
+    sub = ap.add_subparsers(dest="cmd", required=True, parser_class=Parser)
     p = sub.add_parser("validate", help="check a configuration")
     p.add_argument("config", help="preset name or configuration file")
     p.set_defaults(func=cmd_validate)
@@ -341,7 +344,11 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:  # everything after it is throughput.py's (argparse's REMAINDER drops leading options)
+        args = argparse.Namespace(cmd="bench", func=cmd_bench, rest=argv[1:])
+    else:
+        args = parser().parse_args(argv)
     if args.cmd in ("validate", "show", "export-mjcf", "simulate"):  # MuJoCo C only: leave any GPU alone
         from .runner import cpu_only
 

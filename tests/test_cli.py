@@ -25,6 +25,8 @@ BAD = [
     (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
     (["evolve", "two_module", "--time-limit", "-5"], "--time-limit"),
     (["evolve", "two_module", "--settings", "calibratd"], "shipped presets: calibrated"),
+    (["bench", "--no-mjx", "--set", "physics.rot=centre"], "unknown setting 'physics.rot'"),
+    (["bench", "--no-mjx", "--set", "physics.root=top"], "physics.root"),
     (
         ["evolve", "two_module", "--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "5"],
         "process id 5 is not in 0..1",
@@ -39,6 +41,15 @@ def test_bad_input_is_one_line_and_nonzero(args, message):
     lines = [line for line in err.splitlines() if line.strip()]
     assert len(lines) == 1 and message in lines[0], err
     assert "Traceback" not in err
+
+
+def test_bench_passes_its_options_to_the_benchmark(tmp_path):
+    out = tmp_path / "b.json"
+    rc, _, err = mtran("bench", "--no-mjx", "--configs", "two_module", "--pops", "4", "--seconds", "0.15",
+                       "--repeats", "1", "--out", str(out))  # fmt: skip
+    assert rc == 0, err
+    (row,) = json.loads(out.read_text())["rows"]
+    assert row["config"] == "two_module" and row["cpu"]["steps_per_s"] > 0 and "mjx" not in row
 
 
 def test_bad_configuration_file(tmp_path):
