@@ -15,9 +15,9 @@ def test_benchmark_runs_end_to_end_at_a_tiny_size(tmp_path):
             "--configs",
             "two_module",
             "--pops",
-            "4",
+            "8",
             "--seconds",
-            "0.15",
+            "1.0",
             "--repeats",
             "1",
             "--devices",
@@ -86,9 +86,9 @@ def test_determinism_check_runs_and_finds_the_cpu_repeatable(tmp_path):
     import determinism
 
     out = tmp_path / "d.json"
-    doc = determinism.main(["--config", "two_module", "--population", "4", "--seconds", "0.15", "--out", str(out)])
+    doc = determinism.main(["--config", "two_module", "--population", "8", "--seconds", "1.0", "--out", str(out)])
     saved = json.loads(out.read_text())
-    assert len(saved["fitness"]) == 4 and all(math.isfinite(f) for f in saved["fitness"])
+    assert len(saved["fitness"]) == 8 and all(math.isfinite(f) for f in saved["fitness"])
     assert doc["identical_in_process"] and doc["max_abs_difference"] == 0.0  # XLA:CPU is deterministic
 
 
