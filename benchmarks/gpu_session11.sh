@@ -9,12 +9,10 @@ set -u
 export PYTHONUNBUFFERED=1 XLA_FLAGS="--xla_gpu_triton_gemm_any=true" MTRAN_DETERMINISTIC=0
 start=$SECONDS
 deadline=${1:-560}  # seconds this call may run
-cap() { local l=$((deadline - (SECONDS - start))); echo $(( $1 < l ? $1 : l )); }  # a step's limit, inside the call's
-{ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv; lscpu | grep "Model name"; nproc
-  python3 -c "import jax, mujoco; print('jax', jax.__version__, 'mujoco', mujoco.__version__)"; } > $OUT/host.txt
+source "$(dirname "$0")/device_lib.sh"
+host_txt
 cd benchmarks
 B="python3 throughput.py --seconds 1.5 --repeats 3"
-step() { local name=$1 t0=$SECONDS; shift; timeout "$@" >> $OUT/bench.log 2>&1; echo "$name: rc=$? $((SECONDS - t0)) s" >> $OUT/steps.txt; }
 step large $(cap 110) $B --configs thread wheel --pops 4096 --cpu-pops --out $OUT/large.json
 step iter2 $(cap 220) $B --configs four_legged --pops 150 1500 --cpu-pops --set physics.iterations=2 \
   --set physics.ls_iterations=4 --out $OUT/iter2.json

@@ -199,8 +199,8 @@ def main(argv=None) -> dict:
 
 def lever_fidelity(path: str, gaits, pairs: list[str], seconds: float, backend: str) -> dict:
     """The gaits of ``path`` (loaded: ``gaits``) under their own settings and under the lever ``pairs``."""
-    morph, saved, g = gaits
-    ref_cfg = settings.override(settings.load(saved=saved), {"episode.seconds": seconds})
+    morph, doc, g = gaits
+    ref_cfg = settings.override(settings.load(saved=doc.get("settings")), {"episode.seconds": seconds})
     ref = fidelity.evaluate(morph, ref_cfg, g, backend)
     new = fidelity.evaluate(morph, settings.override(ref_cfg, pairs), g, backend)
     doc = {"genomes": path, "configuration": morph.name, "seconds": seconds, "backend": backend}

@@ -14,22 +14,14 @@ from pathlib import Path
 import jax
 
 import mtran_jax  # noqa: F401
-from mtran_jax import episode, genome, mjcf, morphology, runner, settings
+from mtran_jax import fidelity, settings
 from mtran_jax.cli import Parser
 from mtran_jax.errors import MtranError
 
 
-def replay(best: dict, cfg, backend: str) -> dict:
-    morph = morphology.load(best["configuration"])
-    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
-    ep = episode.make_episode(mjm, morph, cfg)
-    g = genome.from_json(best["genome"], morph.num)
-    g = genome.Genome(g.weights[None], g.init[None])  # a population of one
-    evaluate, closer = runner.make_evaluator(backend, mjm, ep)
-    m = jax.device_get(evaluate(g))
-    if closer is not None:
-        closer.close()
-    return {"fitness": float(m.fitness[0]), "speed_cm_s": float(100 * m.speed[0]), "valid": bool(m.valid[0])}
+def replay(morph, cfg, g, backend: str) -> dict:
+    r = fidelity.evaluate(morph, cfg, g, backend)
+    return {"fitness": r["fitness"][0], "speed_cm_s": 100 * r["speed"][0], "valid": r["valid"][0]}
 
 
 def main(argv=None) -> dict:
@@ -41,15 +33,12 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     rows = []
     for path in args.best:
-        try:
-            best = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            raise MtranError(f"--best {path}: not a readable best.json ({type(e).__name__})") from None
+        morph, best, g = fidelity.load_genomes(path)
         base = settings.load(args.settings, saved=best.get("settings"))
         cfg = settings.override(base, {"episode.seconds": args.seconds})
-        cpu, mjx = replay(best, cfg, "cpu"), replay(best, cfg, "mjx")
+        cpu, mjx = replay(morph, cfg, g, "cpu"), replay(morph, cfg, g, "mjx")
         row = {
-            "configuration": best["configuration"],
+            "configuration": morph.name,
             "best": str(path),
             "recorded_fitness": best.get("fitness"),
             "cpu": cpu,

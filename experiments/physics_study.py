@@ -75,11 +75,10 @@ def main(argv=None):
             "settings": frozen["settings"],
         }
         (args.out / "genomes.json").write_text(json.dumps(doc))
+        morph = morphology.parse(doc["configuration"])
     else:
-        doc = json.loads(args.genomes.read_text())
-    morph = morphology.parse(doc["configuration"])
+        morph, doc, g = fidelity.load_genomes(args.genomes, args.top)
     base = settings.load(saved=doc.get("settings"))  # the run's own settings (older files: the defaults)
-    g = Genome(jnp.asarray(doc["weights"], jnp.int8)[: args.top], jnp.asarray(doc["init"], jnp.float32)[: args.top])
     result = {"seconds": args.seconds, "genomes": int(g.weights.shape[0]), "studies": {}}
     lines = []
     for study in args.study:

@@ -269,11 +269,7 @@ def cmd_bench(args) -> int:
     script = Path(__file__).resolve().parents[1] / "benchmarks" / "throughput.py"
     if not script.exists():
         raise MtranError("mtran bench needs the source checkout (benchmarks/throughput.py)")
-    sys.path.insert(0, str(script.parent))
-    try:
-        runpy.run_path(str(script), run_name="mtran_bench")["main"](args.rest)  # its errors: mtran bench's
-    finally:
-        sys.path.remove(str(script.parent))
+    runpy.run_path(str(script), run_name="mtran_bench")["main"](args.rest)  # its errors: mtran bench's
     return 0
 
 

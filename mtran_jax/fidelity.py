@@ -18,8 +18,9 @@ from .errors import MtranError
 RULE = 0.05  # issue 5: a speed setting may move fitness or speed by at most 5%
 
 
-def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.Morphology, dict | None, genome.Genome]:
-    """(structure, saved settings or None, genomes) of a genomes.json (physics_study) or a best.json."""
+def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.Morphology, dict, genome.Genome]:
+    """(structure, the decoded file, genomes) of a genomes.json (physics_study) or a best.json; the
+    file's "settings", where it has them, are the run's own."""
     try:
         doc = json.loads(Path(path).read_text())
     except (OSError, json.JSONDecodeError) as e:
@@ -35,7 +36,7 @@ def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.M
         g = genome.Genome(jnp.asarray(doc["weights"], jnp.int8), jnp.asarray(doc["init"], jnp.float32))
     if top is not None:
         g = genome.Genome(g.weights[:top], g.init[:top])
-    return morph, doc.get("settings"), g
+    return morph, doc, g
 
 
 def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend: str = "cpu") -> dict:
