@@ -187,11 +187,11 @@ def main(argv=None) -> dict:
             save()
     if gaits:
         backend = "cpu" if args.no_mjx else "mjx"
-        docs = [
-            lever_fidelity(p, g, args.set, args.fidelity_seconds, backend)
-            for p, g in zip(args.fidelity, gaits, strict=True)
-        ]
-        result["fidelity"] = {"keeps": all(d["keeps"] for d in docs), "gaits": docs}
+        result["fidelity"] = {"keeps": None, "gaits": []}  # "keeps" is set once every gait set is judged
+        for p, g in zip(args.fidelity, gaits, strict=True):
+            result["fidelity"]["gaits"].append(lever_fidelity(p, g, args.set, args.fidelity_seconds, backend))
+            save()  # a run cut by a time limit keeps the gait sets it judged
+        result["fidelity"]["keeps"] = all(d["keeps"] for d in result["fidelity"]["gaits"])
         print(f"{' '.join(args.set)}: " + ("keeps every gait set" if result["fidelity"]["keeps"] else "not a default"))
         save()
     return result
