@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Device call after gpu_session11.sh (the whole host; DEADLINE seconds, default 560). 1) What the
-# deterministic flag costs for (a) at 4,096 (evaluation only; fast4096.json, with the CPU backend beside it,
+# deterministic flag costs for (a) at 4,096 (evaluation only, MJX alone: `--cpu-pops` with no values times no CPU; fast4096.json
 # against deterministic4096.json). 2) The CG solver's speed at 4,096 beside fast4096 (its fidelity fails on
 # MuJoCo C: results/fidelity_cpu/solver_cg.json). 3) The GPU cost model at 18 modules against the CPU backend at 1,500,
 # with the time left (its compile took longer than 165 s in session 4). Each step writes its JSON as it goes.

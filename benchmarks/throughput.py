@@ -112,7 +112,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--configs", nargs="+", default=["four_legged"])
     ap.add_argument("--pops", nargs="+", type=int, default=[150, 1500])
     ap.add_argument(
-        "--cpu-pops", nargs="*", type=int, default=None, help="populations for the CPU backend (default: --pops)"
+        "--cpu-pops",
+        nargs="*",
+        type=int,
+        default=None,
+        help="populations for the CPU backend (default: --pops; the option with no values: none)",
     )
     ap.add_argument("--seconds", type=float, default=1.5, help="episode length timed")
     ap.add_argument("--repeats", type=int, default=2)
