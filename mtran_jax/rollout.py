@@ -26,9 +26,14 @@ from .genome import Genome
 
 
 def initial_data(mjm: mujoco.MjModel, mx: mjx.Model) -> mjx.Data:
+    """The episode's start state: the 'init' keyframe after one forward pass.
+
+    Jitted: run eagerly, ``mjx.forward`` dispatches (and compiles) some 900 small programs, 31-45 s on a
+    2-core CPU in every process; as one program it compiles in 6-16 s, once, into the persistent cache.
+    """
     d = mjx.make_data(mjm, device=jax.local_devices()[0])
     d = d.replace(qpos=jnp.asarray(mjm.key("init").qpos, d.qpos.dtype))
-    return mjx.forward(mx, d)
+    return jax.jit(mjx.forward)(mx, d)
 
 
 def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode):
@@ -70,7 +75,8 @@ def make_evaluator(mjm: mujoco.MjModel, ep: E.Episode, devices=None):
 
     With more than one local device the flattened population axis is sharded over a
     ``jax.sharding.Mesh`` of them (``NamedSharding``, axis 'pop'), padded to a multiple of the
-    device count; XLA partitions the vmapped episodes, no collectives are needed.
+    device count; XLA partitions the vmapped episodes and gathers their metrics (a few numbers per
+    individual) onto every device, so the reductions that follow do not depend on the layout.
     """
     batched = jax.vmap(make_episode_fn(mjm, ep))
     devices = list(devices or jax.local_devices())
@@ -85,7 +91,10 @@ def make_evaluator(mjm: mujoco.MjModel, ep: E.Episode, devices=None):
             pad = (-n) % len(devices)
             flat = jax.tree.map(lambda x: jnp.concatenate([x, x[:pad]]), flat)
             flat = jax.lax.with_sharding_constraint(flat, NamedSharding(mesh, P("pop")))
-        out = jax.tree.map(lambda x: x[:n], batched(flat))
+        out = batched(flat)
+        if mesh is not None:  # metrics whole on every device: the GA's sums then run in one order on any layout
+            out = jax.lax.with_sharding_constraint(out, NamedSharding(mesh, P()))
+        out = jax.tree.map(lambda x: x[:n], out)
         return jax.tree.map(lambda x: x.reshape(lead + x.shape[1:]), out)
 
     return evaluate
