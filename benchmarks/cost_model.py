@@ -2,6 +2,10 @@
 (a straight chain of 2 ... 18 modules, like the thread). Writes JSON and a PNG.
 
   python benchmarks/cost_model.py --modules 2 4 8 12 18 --pops 40 --backends cpu --out DIR
+  python benchmarks/cost_model.py --merge A/cost_model.json B/log.txt ... --out DIR   (plot only)
+
+``--merge`` draws the points of earlier runs (their cost_model.json, or the JSON lines a run printed into a
+log) in one plot, a point given twice taken from the first file; it times nothing.
 """
 
 from __future__ import annotations
@@ -49,6 +53,26 @@ def plot(path: Path, rows: list[dict], device: str) -> None:
     plt.close(fig)
 
 
+def read_rows(path: Path) -> tuple[list[dict], str | None]:
+    """A run's rows and its device: from its cost_model.json, or from the JSON lines it printed (a log)."""
+    text = path.read_text()
+    if path.suffix == ".json":
+        doc = json.loads(text)
+        return doc["rows"], f"{doc['host']['device']}, {doc['host']['cores']} cores"
+    lines = [json.loads(t) for t in text.splitlines() if t.startswith("{")]
+    return [r for r in lines if "modules" in r and "backend" in r], None  # throughput rows have no "backend"
+
+
+def merge(paths: list[Path]) -> tuple[list[dict], list[str]]:
+    rows, devices = {}, []
+    for p in paths:
+        got, device = read_rows(p)
+        devices += [device] if device else []
+        for r in got:
+            rows.setdefault((r["modules"], r["population"], r["backend"]), r)
+    return [rows[k] for k in sorted(rows)], devices
+
+
 def main(argv=None):
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--modules", nargs="+", type=int, default=[2, 4, 8, 12, 18])
@@ -56,8 +80,13 @@ def main(argv=None):
     ap.add_argument("--backends", nargs="+", default=["cpu"], choices=["cpu", "mjx"])
     ap.add_argument("--seconds", type=float, default=1.5)
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results/cost_model"))
+    ap.add_argument("--merge", nargs="+", type=Path, default=None, metavar="FILE", help="plot earlier runs' points")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.merge:
+        rows, devices = merge(args.merge)
+        plot(args.out / "cost_model.png", rows, ", ".join(sorted(set(devices))) or "merged runs")
+        return rows
     cfg = settings.override(settings.defaults(), {"episode.seconds": args.seconds})
     host = throughput.host_info()
     rows = []

@@ -43,6 +43,12 @@ def test_cost_model_and_plot_run_at_a_tiny_size(tmp_path):
     d = json.loads((tmp_path / "cost_model.json").read_text())
     assert [r["modules"] for r in d["rows"]] == [2, 3] and all(r["steps_per_s"] > 0 for r in d["rows"])
     assert (tmp_path / "cost_model.png").exists()
+    # the GPU points of three sessions in one plot: a log's JSON lines (its throughput rows left out) and a JSON
+    res = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
+    logs = [res / "h100_session2" / "others_log.txt", res / "h100_session7/call2/cost_model/cost_model.json"]
+    merged = cost_model.main(["--merge", *map(str, logs), "--out", str(tmp_path / "m")])
+    assert [(r["modules"], r["backend"]) for r in merged] == [(2, "cpu"), (2, "mjx"), (18, "cpu"), (18, "mjx")]
+    assert (tmp_path / "m" / "cost_model.png").stat().st_size > 1000
     src = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "h100_2026-12-12" / "four_legged.json"
     plot_throughput.main([str(src), "--out", str(tmp_path / "t.png"), "--table", str(tmp_path / "t.md")])
     assert (tmp_path / "t.png").stat().st_size > 1000
