@@ -19,7 +19,8 @@ import throughput  # noqa: E402  (same folder)
 
 import mtran_jax  # noqa: F401
 from mtran_jax import episode, genome, mjcf, morphology, settings
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
+from mtran_jax.errors import MtranError, read_json
 
 
 def chain(n: int) -> morphology.Morphology:
@@ -55,11 +56,20 @@ def plot(path: Path, rows: list[dict], device: str) -> None:
 
 def read_rows(path: Path) -> tuple[list[dict], str | None]:
     """A run's rows and its device: from its cost_model.json, or from the JSON lines it printed (a log)."""
-    text = path.read_text()
     if path.suffix == ".json":
-        doc = json.loads(text)
+        doc = read_json(path)
         return doc["rows"], f"{doc['host']['device']}, {doc['host']['cores']} cores"
-    lines = [json.loads(t) for t in text.splitlines() if t.startswith("{")]
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise MtranError(f"{path}: cannot read ({e.strerror})") from None
+    lines = []
+    for t in text.splitlines():  # a log's other lines (progress, warnings) are skipped
+        try:
+            lines.append(json.loads(t))
+        except json.JSONDecodeError:
+            continue
+    lines = [r for r in lines if isinstance(r, dict)]
     return [r for r in lines if "modules" in r and "backend" in r], None  # throughput rows have no "backend"
 
 
@@ -67,6 +77,8 @@ def merge(paths: list[Path]) -> tuple[list[dict], list[str]]:
     rows, devices = {}, []
     for p in paths:
         got, device = read_rows(p)
+        if not got:
+            raise MtranError(f"{p}: no cost-model rows (modules, population, backend)")
         devices += [device] if device else []
         for r in got:
             rows.setdefault((r["modules"], r["population"], r["backend"]), r)
@@ -121,4 +133,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

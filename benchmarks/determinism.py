@@ -20,7 +20,7 @@ from throughput import host_info, setup
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import genome, rollout, settings
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
 
 
 def main(argv=None) -> dict:
@@ -58,4 +58,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

@@ -8,10 +8,10 @@ per population, "-" where no file has the point), so the tables of RESULTS.md co
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
+from mtran_jax.errors import read_json
 
 
 def main(argv=None):
@@ -52,7 +52,7 @@ def merge(files: list[Path], backends: list[str]) -> tuple[dict[tuple[str, str],
     series: dict[tuple[str, str], dict[int, float]] = {}
     devices = []
     for f in files:
-        d = json.loads(f.read_text())
+        d = read_json(f)
         devices.append(d["host"]["device"])
         extra = " ".join(d.get("settings", []))  # a lever's rows are their own line
         for r in d["rows"]:
@@ -74,4 +74,4 @@ def grid(series: dict[tuple[str, str], dict[int, float]]) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

@@ -19,7 +19,7 @@ from throughput import host_info
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import evolve, settings
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
 
 
 def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
@@ -76,4 +76,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

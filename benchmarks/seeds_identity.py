@@ -15,7 +15,7 @@ from seeds_batch import run_settings
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import evolve
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
 
 FIELDS = ("best", "mean", "length", "width", "loss", "frequency")
 
@@ -48,4 +48,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

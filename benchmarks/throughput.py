@@ -28,8 +28,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import cpu_backend, episode, fidelity, genome, mjcf, morphology, rollout, settings
-from mtran_jax.cli import Parser
-from mtran_jax.errors import MtranError
+from mtran_jax.cli import Parser, script
 
 _STUDIES = os.path.join(os.path.dirname(__file__), "..", "experiments", "results")
 GAITS = [
@@ -222,7 +221,4 @@ def lever_fidelity(path: str, gaits, pairs: list[str], seconds: float, backend: 
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except MtranError as e:
-        raise SystemExit(f"throughput: {e}") from None
+    script(main)

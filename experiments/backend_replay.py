@@ -15,8 +15,7 @@ import jax
 
 import mtran_jax  # noqa: F401
 from mtran_jax import fidelity, settings
-from mtran_jax.cli import Parser
-from mtran_jax.errors import MtranError
+from mtran_jax.cli import Parser, script
 
 
 def replay(morph, cfg, g, backend: str) -> dict:
@@ -69,7 +68,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except MtranError as e:
-        raise SystemExit(f"backend_replay: {e}") from None
+    script(main)

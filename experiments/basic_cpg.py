@@ -18,7 +18,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, mjcf, morphology, runner, settings, simulate
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
 from mtran_jax.genome import Genome
 
 PAPER = {
@@ -131,4 +131,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

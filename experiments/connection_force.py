@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, genome, mjcf, morphology, runner, settings, simulate
-from mtran_jax.cli import Parser
+from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
+from mtran_jax.cli import Parser, script
 
 MAGNET_N = 83.0  # Table III connecting force
 
@@ -30,16 +30,14 @@ def main(argv=None):
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    best = json.loads(args.best.read_text())
+    morph, best, g = fidelity.load_best(args.best)
     rows, recorded = [], None
     for terrain in args.terrains:
         cfg = settings.override(
             settings.load(args.settings), {"episode.seconds": args.seconds, "physics.terrain": terrain}
         )
-        morph = morphology.load(best["configuration"])
         mjm = mjcf.build_model(morph, cfg)
         ep = episode.make_episode(mjm, morph, cfg)
-        g = genome.from_json(best["genome"], morph.num)
         _, cpg_run = simulate.run(mjm, ep, g)
         if recorded is None:  # the playback sequence is recorded on the first (normal) ground
             recorded = cpg_run.angles
@@ -75,4 +73,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

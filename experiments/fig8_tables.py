@@ -24,7 +24,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import evolve, genome, runner, settings
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),
@@ -159,4 +159,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

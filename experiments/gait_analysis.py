@@ -22,8 +22,8 @@ import numpy as np
 from terrains import compare, setup
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, genome, runner, settings, simulate
-from mtran_jax.cli import Parser
+from mtran_jax import analysis, fidelity, runner, settings, simulate
+from mtran_jax.cli import Parser, script
 
 
 def plots(out: Path, morph, traj, dt, pert, base):
@@ -81,11 +81,11 @@ def main(argv=None):
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting on top (repeatable)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    best = json.loads(args.best.read_text())
+    _, best, g1 = fidelity.load_best(args.best)
     # a run's best.json carries its settings; --set on top
     tree = settings.override(settings.load(args.settings, best.get("settings")), args.set)
     morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)
-    g = genome.from_json(best["genome"], morph.num)
+    g = g1
     dt = ep.control_dt
     m, base = simulate.run(mjm, ep, g)
     half = slice(len(base.time) // 2, None)
@@ -131,4 +131,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

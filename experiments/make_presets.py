@@ -13,6 +13,7 @@ from pathlib import Path
 import mujoco
 
 from mtran_jax import mjcf, morphology
+from mtran_jax.cli import script
 
 OUT = Path(__file__).resolve().parents[1] / "mtran_jax" / "presets"
 
@@ -177,4 +178,4 @@ def main():
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

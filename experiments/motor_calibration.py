@@ -17,7 +17,7 @@ from pathlib import Path
 
 import fig8_tables
 
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
 
 VARIANTS = {  # name: settings changed
     "table_iii": [],  # ω0 0.5π, Ts 1.9 (the defaults)
@@ -87,4 +87,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

@@ -13,7 +13,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import evolve, runner, settings
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
 
 VARIANTS = {"global (free)": {}, "symmetric (§V-A)": {"ga.symmetric": True}, "local (§V-B)": {"ga.network": "local"}}
 
@@ -66,4 +66,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

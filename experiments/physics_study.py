@@ -22,7 +22,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import fidelity, morphology, optimizers, runner, settings
 from mtran_jax.checkpoint import Checkpoints
-from mtran_jax.cli import Parser
+from mtran_jax.cli import Parser, script
 from mtran_jax.genome import Genome
 
 VARIANTS = {
@@ -114,4 +114,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

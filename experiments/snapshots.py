@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, genome, mjcf, morphology, runner, settings, simulate
-from mtran_jax.cli import Parser
+from mtran_jax import analysis, episode, fidelity, mjcf, morphology, runner, settings, simulate
+from mtran_jax.cli import Parser, script
 from mtran_jax.errors import MtranError
 
 
@@ -44,13 +44,12 @@ def floor_contacts(mjm, qpos: np.ndarray) -> np.ndarray:
 
 
 def describe(best: Path, path: str | None, seconds: float, frames: int, out: Path) -> dict:
-    doc = json.loads(best.read_text())
+    _, doc, g = fidelity.load_best(best)
     base = settings.load(path, doc.get("settings"))  # a run's best.json carries its settings; fig8_tables' does not
     cfg = settings.override(base, {"episode.seconds": seconds})
     morph = morphology.load(doc["configuration"])
     mjm = mjcf.build_model(morph, cfg)
     ep = episode.make_episode(mjm, morph, cfg)
-    g = genome.from_json(doc["genome"], morph.num)
     metrics, traj = simulate.run(mjm, ep, g)
     dt = ep.control_dt
     half = slice(len(traj.time) // 2, None)
@@ -106,4 +105,4 @@ def main(argv=None) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, genome, mjcf, morphology, runner, settings, simulate
-from mtran_jax.cli import Parser
+from mtran_jax import analysis, episode, fidelity, mjcf, morphology, runner, settings, simulate
+from mtran_jax.cli import Parser, script
 
 TERRAINS = ["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"]
 
@@ -116,10 +116,9 @@ def main(argv=None):
     args.out.mkdir(parents=True, exist_ok=True)
     doc, lines = {"seconds": args.seconds, "settings_preset": args.settings, "gaits": []}, []
     for path in args.best:
-        best = json.loads(path.read_text())
+        _, best, g = fidelity.load_best(path)
         tree = settings.override(settings.load(args.settings, best.get("settings")), args.set)
         morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)
-        g = genome.from_json(best["genome"], morph.num)
         _, recorded = simulate.run(mjm, ep, g)
         joint = widest_joint(recorded.angles)
         rows = compare(best["configuration"], g, tree, args.seconds, recorded.angles, joint)
@@ -132,4 +131,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    main()
+    script(main)

@@ -27,12 +27,25 @@ class Parser(argparse.ArgumentParser):
             bad = message.split(":", 1)[1].split()[0]
             opts = [o for a in self._actions for o in a.option_strings]
             for a in self._actions:  # and the options of every subcommand
-                for sp in getattr(a, "choices", None) or {}:
-                    if isinstance(a.choices[sp], argparse.ArgumentParser):
-                        opts += [o for b in a.choices[sp]._actions for o in b.option_strings]
+                if isinstance(a, argparse._SubParsersAction):
+                    opts += [o for sub in a.choices.values() for b in sub._actions for o in b.option_strings]
             close = difflib.get_close_matches(bad.split("=")[0], opts, 1)
             hint = f" (did you mean {close[0]}?)" if close else ""
         self.exit(2, f"{self.prog}: error: {message}{hint}\n")
+
+
+def script(main) -> None:
+    """Run a benchmark or experiment script's ``main()``: bad input (an MtranError) ends with one line on
+    stderr naming it and exit 2, no traceback, as for ``mtran``."""
+    prog = Path(sys.argv[0]).name
+    try:
+        main()
+    except MtranError as e:
+        print(f"{prog}: error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        raise SystemExit(130) from None
 
 
 def _settings(args, base=None):

@@ -5,7 +5,6 @@ decides (a setting that moves either median by more than ``RULE`` is not a defau
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import jax
@@ -13,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import episode, genome, mjcf, morphology, runner
-from .errors import MtranError
+from .errors import MtranError, read_json
 
 RULE = 0.05  # issue 5: a speed setting may move fitness or speed by at most 5%
 
@@ -21,10 +20,7 @@ RULE = 0.05  # issue 5: a speed setting may move fitness or speed by at most 5%
 def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.Morphology, dict, genome.Genome]:
     """(structure, the decoded file, genomes) of a genomes.json (physics_study) or a best.json; the
     file's "settings", where it has them, are the run's own."""
-    try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise MtranError(f"{path}: not a readable genomes file ({type(e).__name__})") from None
+    doc = read_json(path)
     if not isinstance(doc, dict) or "configuration" not in doc or not ({"genome", "weights"} & set(doc)):
         raise MtranError(f"{path}: neither a best.json ('genome') nor a genomes.json ('weights', 'init')")
     c = doc["configuration"]
@@ -37,6 +33,14 @@ def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.M
     if top is not None:
         g = genome.Genome(g.weights[:top], g.init[:top])
     return morph, doc, g
+
+
+def load_best(path: str | Path) -> tuple[morphology.Morphology, dict, genome.Genome]:
+    """(structure, the decoded file, its one genome) of a run's best.json; a bad file is an MtranError."""
+    morph, doc, g = load_genomes(path)
+    if "genome" not in doc:
+        raise MtranError(f"{path}: a genomes.json, not a best.json (one 'genome')")
+    return morph, doc, genome.Genome(g.weights[0], g.init[0])
 
 
 def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend: str = "cpu") -> dict:

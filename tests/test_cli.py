@@ -43,6 +43,25 @@ def test_bad_input_is_one_line_and_nonzero(args, message):
     assert "Traceback" not in err
 
 
+SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) end bad input the same way
+    (["benchmarks/plot_throughput.py", "/nonexistent.json", "--out", "t.png"], "/nonexistent.json: cannot read"),
+    (["benchmarks/cost_model.py", "--merge", "README.md", "--out", "cm"], "README.md: no cost-model rows"),
+    (["benchmarks/same_metrics.py", "/nonexistent"], "give two run folders or more"),
+    (["experiments/fig8_tables.py", "--confgs", "wheel"], "did you mean --configs"),  # an option with choices
+    (["experiments/gait_analysis.py", "--best", "experiments/results/physics_study/genomes.json"], "not a best.json"),
+]
+
+
+@pytest.mark.parametrize("args,message", SCRIPT_BAD, ids=[b[0][0].split("/")[1] for b in SCRIPT_BAD])
+def test_a_script_ends_bad_input_with_one_line(args, message, tmp_path):
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    args = [str(tmp_path / a) if a in ("t.png", "cm") else a for a in args]
+    p = subprocess.run([sys.executable, *args], cwd=root, capture_output=True, text=True, timeout=300)
+    lines = [line for line in p.stderr.splitlines() if line.strip() and "warp" not in line]
+    assert p.returncode == 2 and len(lines) == 1 and message in lines[0], p.stderr
+    assert lines[0].startswith(os.path.basename(args[0]) + ": error: ")
+
+
 def test_bench_passes_its_options_to_the_benchmark(tmp_path):
     out = tmp_path / "b.json"
     rc, _, err = mtran("bench", "--no-mjx", "--configs", "two_module", "--pops", "4", "--seconds", "0.15",

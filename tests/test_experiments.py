@@ -210,7 +210,7 @@ def test_backend_replay_an_evolved_walker_moves_the_same_on_both_backends(tmp_pa
     assert abs(row["fitness_change"]) < 0.05 and abs(row["speed_change"]) < 0.05
     assert "thread" in (tmp_path / "backend_replay.md").read_text()
     (tmp_path / "bad.json").write_text("{")
-    with pytest.raises(MtranError, match="bad.json: not a readable genomes file"):
+    with pytest.raises(MtranError, match="bad.json: not JSON"):
         backend_replay.main(["--best", str(tmp_path / "bad.json"), "--out", str(tmp_path)])
 
 
