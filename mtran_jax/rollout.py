@@ -24,6 +24,8 @@ with contextlib.redirect_stdout(io.StringIO()):  # mjx prints when optional warp
 from .fitness import Metrics
 from .genome import Genome
 
+_forward = jax.jit(mjx.forward)  # one wrapper: its compiled programs are reused by every evaluator of a process
+
 
 def initial_data(mjm: mujoco.MjModel, mx: mjx.Model) -> mjx.Data:
     """The episode's start state: the 'init' keyframe after one forward pass.
@@ -33,7 +35,7 @@ def initial_data(mjm: mujoco.MjModel, mx: mjx.Model) -> mjx.Data:
     """
     d = mjx.make_data(mjm, device=jax.local_devices()[0])
     d = d.replace(qpos=jnp.asarray(mjm.key("init").qpos, d.qpos.dtype))
-    return jax.jit(mjx.forward)(mx, d)
+    return _forward(mx, d)
 
 
 def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode):
