@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from . import _env  # noqa: F401
-from .errors import MtranError
+from .errors import MtranError, read_json
 
 DEFAULT_JOB = {"config": "four_legged", "ga.population": 40, "ga.generations": 50}
 PAPER = {"ga.population": 150, "ga.generations": 150, "episode.seconds": 15.0}
@@ -145,9 +145,11 @@ def _load_genome(path: str, num: int):
     from . import genome
 
     try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise MtranError(f"--genome {path}: cannot read a genome ({type(e).__name__})") from None
+        data = read_json(path)
+    except MtranError as e:
+        raise MtranError(f"--genome {e}") from None
+    if not isinstance(data, dict):
+        raise MtranError(f"--genome {path}: expected a best.json or a genome object")
     return genome.from_json(data.get("genome", data), num)
 
 
