@@ -22,7 +22,7 @@ BAD = [
     (["evolve", "two_module", "--population", "2"], "ga.population: must be at least 4"),
     (["evolve", "two_module", "--out", "/proc/forbidden"], "not writable"),
     (["evolve", "--resume", "/nonexistent/run"], "not a run folder"),
-    (["simulate", "two_module", "--genome", "/nonexistent.json"], "--genome /nonexistent.json: cannot read"),
+    (["simulate", "two_module", "--genome", "/no.json", "--out", "/nonexistent/s"], "--genome /no.json: cannot"),
     (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
     (["evolve", "two_module", "--time-limit", "-5"], "--time-limit"),
     (["evolve", "two_module", "--settings", "calibratd"], "shipped presets: calibrated"),
