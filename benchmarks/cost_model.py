@@ -54,23 +54,28 @@ def plot(path: Path, rows: list[dict], device: str) -> None:
     plt.close(fig)
 
 
-def read_rows(path: Path) -> tuple[list[dict], str | None]:
-    """A run's rows and its device: from its cost_model.json, or from the JSON lines it printed (a log)."""
-    if path.suffix == ".json":
-        doc = read_json(path)
-        return doc["rows"], f"{doc['host']['device']}, {doc['host']['cores']} cores"
+def _json_lines(path: Path) -> list:
+    """The lines of a log that are JSON (progress and warnings skipped)."""
     try:
         text = path.read_text()
     except OSError as e:
         raise MtranError(f"{path}: cannot read ({e.strerror})") from None
-    lines = []
-    for t in text.splitlines():  # a log's other lines (progress, warnings) are skipped
+    out = []
+    for t in text.splitlines():
         try:
-            lines.append(json.loads(t))
+            out.append(json.loads(t))
         except json.JSONDecodeError:
             continue
-    lines = [r for r in lines if isinstance(r, dict)]
-    return [r for r in lines if "modules" in r and "backend" in r], None  # throughput rows have no "backend"
+    return out
+
+
+def read_rows(path: Path) -> tuple[list[dict], str | None]:
+    """A run's rows and its device: from its cost_model.json, or from the JSON lines it printed (a log)."""
+    doc = read_json(path) if path.suffix == ".json" else {"rows": _json_lines(path)}
+    host = doc.get("host") if isinstance(doc, dict) else None
+    device = f"{host['device']}, {host['cores']} cores" if host else None
+    rows = doc.get("rows", []) if isinstance(doc, dict) else []
+    return [r for r in rows if isinstance(r, dict) and {"modules", "backend"} <= set(r)], device  # not throughput's
 
 
 def merge(paths: list[Path]) -> tuple[list[dict], list[str]]:

@@ -81,11 +81,10 @@ def main(argv=None):
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting on top (repeatable)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    _, best, g1 = fidelity.load_best(args.best)
+    _, best, g = fidelity.load_best(args.best)
     # a run's best.json carries its settings; --set on top
     tree = settings.override(settings.load(args.settings, best.get("settings")), args.set)
     morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)
-    g = g1
     dt = ep.control_dt
     m, base = simulate.run(mjm, ep, g)
     half = slice(len(base.time) // 2, None)

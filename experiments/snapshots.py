@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, fidelity, mjcf, morphology, runner, settings, simulate
+from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
 from mtran_jax.cli import Parser, script
 from mtran_jax.errors import MtranError
 
@@ -44,10 +44,9 @@ def floor_contacts(mjm, qpos: np.ndarray) -> np.ndarray:
 
 
 def describe(best: Path, path: str | None, seconds: float, frames: int, out: Path) -> dict:
-    _, doc, g = fidelity.load_best(best)
+    morph, doc, g = fidelity.load_best(best)
     base = settings.load(path, doc.get("settings"))  # a run's best.json carries its settings; fig8_tables' does not
     cfg = settings.override(base, {"episode.seconds": seconds})
-    morph = morphology.load(doc["configuration"])
     mjm = mjcf.build_model(morph, cfg)
     ep = episode.make_episode(mjm, morph, cfg)
     metrics, traj = simulate.run(mjm, ep, g)

@@ -281,10 +281,10 @@ def cmd_evolve(args) -> int:
 def cmd_bench(args) -> int:
     import runpy
 
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "throughput.py"
-    if not script.exists():
+    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "throughput.py"
+    if not bench.exists():
         raise MtranError("mtran bench needs the source checkout (benchmarks/throughput.py)")
-    runpy.run_path(str(script), run_name="mtran_bench")["main"](args.rest)  # its errors: mtran bench's
+    runpy.run_path(str(bench), run_name="mtran_bench")["main"](args.rest)  # its errors: mtran bench's
     return 0
 
 

@@ -30,8 +30,9 @@ _forward = jax.jit(mjx.forward)  # one wrapper: its compiled programs are reused
 def initial_data(mjm: mujoco.MjModel, mx: mjx.Model) -> mjx.Data:
     """The episode's start state: the 'init' keyframe after one forward pass.
 
-    Jitted: run eagerly, ``mjx.forward`` dispatches (and compiles) some 900 small programs, 31-45 s on a
-    2-core CPU in every process; as one program it compiles in 6-16 s, once, into the persistent cache.
+    Jitted: run eagerly, ``mjx.forward`` dispatches (and compiles) some 900 small programs, 30.6 s (two_module)
+    to 44.6 s ((a)) on a 2-core CPU in every process; as one program it compiles in 5.8-15.8 s, once, into
+    the persistent cache.
     """
     d = mjx.make_data(mjm, device=jax.local_devices()[0])
     d = d.replace(qpos=jnp.asarray(mjm.key("init").qpos, d.qpos.dtype))
