@@ -132,3 +132,21 @@ def test_a_lever_prints_its_fidelity_on_fixed_evolved_gaits(tmp_path, capsys):
     (tmp_path / "bad.json").write_text('{"configuration": "thread"}')
     with pytest.raises(MtranError, match="bad.json: neither a best.json"):
         throughput.main([*common[:-4], "--fidelity", str(tmp_path / "bad.json"), "--set", "physics.integrator=euler"])
+
+
+def test_device_lib_logs_each_steps_exit_code_and_caps_its_limit_by_the_deadline(tmp_path):
+    import subprocess
+
+    lib = Path(__file__).parent.parent / "benchmarks" / "device_lib.sh"
+    script = f"""set -u; export OUT={tmp_path}; source {lib}; begin 30
+    [ "$PWD" = "{lib.parent}" ] || exit 3
+    echo "cap $(cap 10) $(cap 99)" > $OUT/caps.txt
+    step ok $(cap 10) true; step fails $(cap 10) false; step cut 1 sleep 5; finish"""
+    out = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    caps = (tmp_path / "caps.txt").read_text().split()
+    assert caps[1] == "10" and 20 <= int(caps[2]) <= 30  # a step's limit never runs past the call's deadline
+    steps = (tmp_path / "steps.txt").read_text().splitlines()
+    assert [s.split(":")[0] for s in steps] == ["ok", "fails", "cut"]
+    assert [s.split()[1] for s in steps] == ["rc=0", "rc=1", "rc=124"]  # 124: timeout cut the step
+    assert "call:" in out.stdout and (tmp_path / "host.txt").exists()
