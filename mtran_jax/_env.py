@@ -6,7 +6,8 @@
 - XLA's GPU scatter-adds are not bit-repeatable, and contact dynamics amplify the last-bit
   differences (150 episodes of (a) evaluated twice on an H100 differed in 116 fitness values, by up
   to 0.54): we add ``--xla_gpu_deterministic_ops=true`` (same seed, same result; measured 0.54x the
-  speed at population 150, 0.43x at 1,500) unless MTRAN_DETERMINISTIC=0. It changes nothing on the CPU.
+  speed at population 150 and 0.43x at 1,500 on an H100, 0.55x at 4,096 on an H200) unless
+  MTRAN_DETERMINISTIC=0. It changes nothing on the CPU.
 - Headless rendering through EGL where libEGL exists, unless MUJOCO_GL is set.
 """
 
