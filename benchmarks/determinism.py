@@ -19,7 +19,7 @@ import numpy as np
 from throughput import host_info, setup
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import genome, rollout, settings
+from mtran_jax import backends, genome, settings
 from mtran_jax.cli import Parser, script
 
 
@@ -28,23 +28,26 @@ def main(argv=None) -> dict:
     ap.add_argument("--config", default="four_legged")
     ap.add_argument("--population", type=int, default=150)
     ap.add_argument("--seconds", type=float, default=1.5)
+    ap.add_argument("--backend", choices=["mjx", "warp", "cpu"], default="mjx")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     cfg = settings.override(settings.defaults(), [f"episode.seconds={args.seconds}"])
     morph, mjm, ep = setup(args.config, cfg)
     pop = genome.population(jax.random.key(args.population), args.population, morph.num, cfg)
-    evaluate = rollout.make_evaluator(mjm, ep)
+    evaluate = backends.make(args.backend, mjm, ep).evaluate
     first = np.asarray(jax.block_until_ready(evaluate(pop)).fitness)
     t0 = time.perf_counter()
     second = np.asarray(jax.block_until_ready(evaluate(pop)).fitness)
     run_s = time.perf_counter() - t0
     doc = {
         "config": args.config,
+        "backend": args.backend,
         "population": args.population,
         "seconds": args.seconds,
         "host": host_info(),
         "identical_in_process": bool(np.array_equal(first, second)),
         "max_abs_difference": float(np.max(np.abs(first - second))),
+        "median_rel_difference": float(np.median(np.abs(first - second) / np.maximum(np.abs(first), 1e-9))),
         "individuals_differing": int(np.sum(first != second)),
         "fitness_median": float(np.median(second)),
         "digest": hashlib.sha256(second.tobytes()).hexdigest()[:16],

@@ -1,4 +1,5 @@
-"""Population evaluation throughput: MJX (GPU or CPU) against the CPU backend, same host.
+"""Population evaluation throughput: the GPU backends (mjx: MJX's jax impl; warp: its warp impl)
+against the cpu backend, same host.
 
 Times one episode of ``--seconds`` for each configuration and population; physics
 steps/s = population x control steps x substeps / wall time; seconds per generation of
@@ -11,6 +12,7 @@ and under the lever, on the backend timed, 15 s episodes; a lever that moves fit
 than 5% is not a default.
 
   python benchmarks/throughput.py --configs four_legged --pops 150 1500 --out bench.json
+  python benchmarks/throughput.py --backends warp mjx --pops 150 1500 8192 --cpu-pops 150 1500
   python benchmarks/throughput.py --pops 4096 --set physics.collision=box
 """
 
@@ -27,7 +29,7 @@ import mujoco
 import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import cpu_backend, episode, fidelity, genome, mjcf, morphology, rollout, settings
+from mtran_jax import _env, backends, cpu_backend, episode, fidelity, genome, mjcf, morphology, runner, settings
 from mtran_jax.cli import Parser, script
 
 _STUDIES = os.path.join(os.path.dirname(__file__), "..", "experiments", "results")
@@ -55,7 +57,18 @@ def host_info() -> dict:
         "mujoco": mujoco.__version__,
         "python": sys.version.split()[0],
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "deterministic": _env.deterministic(),
+        "warp": _warp_version(),
     }
+
+
+def _warp_version() -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("warp-lang")
+    except PackageNotFoundError:
+        return None
 
 
 def peak_memory() -> float | None:
@@ -70,20 +83,25 @@ def setup(config: str, cfg):
     return morph, mjm, episode.make_episode(mjm, morph, cfg)
 
 
-def time_mjx(mjm, ep, pop, repeats: int, devices: int = 0) -> dict:
+def time_mjx(mjm, ep, pop, repeats: int, devices: int = 0, impl: str = "mjx", cfg=None) -> dict:
+    """An mjx-family backend (``impl``: mjx or warp): compile (lower + compile, the start state and Warp's
+    kernel loads included) apart from the best of ``repeats`` steady runs."""
     local = jax.local_devices()
-    ev = rollout.make_evaluator(mjm, ep, local[: devices or len(local)])
+    sizes = runner._sizes(impl, mjm, cfg["physics"]) if cfg else None
+    ev = backends.make(impl, mjm, ep, local[: devices or len(local)], sizes)
     t0 = time.perf_counter()
-    compiled = ev.lower(pop).compile()
+    compiled = ev.evaluate_with_overflow.lower(pop).compile()
+    compiled(pop)  # warp loads its kernels on first use: part of the start-up, not the steady state
     compile_s = time.perf_counter() - t0
     times = []
     for r in range(repeats):
         g = jax.tree.map(lambda x: x, pop) if r == 0 else pop
         t0 = time.perf_counter()
-        out = jax.block_until_ready(compiled(g))
+        out, overflow = jax.block_until_ready(compiled(g))
         times.append(time.perf_counter() - t0)
     return {
         "compile_s": compile_s,
+        "overflow": int(overflow),
         "run_s": min(times),
         "runs_s": times,
         "valid": int(np.sum(out.valid)),
@@ -93,7 +111,7 @@ def time_mjx(mjm, ep, pop, repeats: int, devices: int = 0) -> dict:
 
 def time_cpu(mjm, ep, pop, nthread: int, repeats: int = 2) -> dict:
     """The CPU backend after a warm-up through its real code path; best of ``repeats``."""
-    ev = cpu_backend.CpuEvaluator(mjm, ep, nthread)
+    ev = cpu_backend.CpuBackend(mjm, ep, nthread)
     t0 = time.perf_counter()
     ev.warmup(pop)  # compiles the per-step JAX functions at this batch shape
     warm = time.perf_counter() - t0
@@ -120,7 +138,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--seconds", type=float, default=1.5, help="episode length timed")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    ap.add_argument("--no-mjx", action="store_true")
+    ap.add_argument(
+        "--backends", nargs="+", choices=["mjx", "warp"], default=["mjx"], help="GPU-family backends timed on --pops"
+    )
+    ap.add_argument("--no-mjx", action="store_true", help="time the cpu backend alone")
     ap.add_argument("--single-thread", action="store_true", help="also time the CPU backend on one thread")
     ap.add_argument("--cache-dir", default=None, help="JAX persistent compilation cache (time a 2nd run from it)")
     ap.add_argument(
@@ -162,10 +183,10 @@ def main(argv=None) -> dict:
         for n in sorted(set(args.pops) | set(args.cpu_pops or [])):
             pop = genome.population(jax.random.key(n), n, morph.num, cfg)
             row = {"config": config, "modules": len(morph.modules), "population": n}
-            if not args.no_mjx and n in args.pops:
+            for impl in [] if args.no_mjx or n not in args.pops else args.backends:
                 for ndev in args.devices:
                     try:
-                        r = time_mjx(mjm, ep, pop, args.repeats, ndev)
+                        r = time_mjx(mjm, ep, pop, args.repeats, ndev, impl, cfg)
                     except Exception as e:  # out of memory at large batches: report where it stops
                         r = {"error": f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"}
                     if "run_s" in r:
@@ -173,7 +194,7 @@ def main(argv=None) -> dict:
                         r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
                         r["peak_mib"] = peak_memory()
                     r["devices"] = ndev or jax.local_device_count()
-                    row["mjx" if ndev == args.devices[0] else f"mjx_{r['devices']}dev"] = r
+                    row[impl if ndev == args.devices[0] else f"{impl}_{r['devices']}dev"] = r
             if n in (args.cpu_pops if args.cpu_pops is not None else args.pops):
                 r = time_cpu(mjm, ep, pop, os.cpu_count(), args.repeats)
                 r["steps_per_s"] = n * steps_per / r["run_s"]
@@ -183,13 +204,14 @@ def main(argv=None) -> dict:
                     r1 = time_cpu(mjm, ep, pop, 1, args.repeats)
                     r1["steps_per_s"] = n * steps_per / r1["run_s"]
                     row["cpu_1thread"] = r1
-            if "mjx" in row and "cpu" in row and "steps_per_s" in row["mjx"]:
-                row["mjx_over_cpu"] = row["mjx"]["steps_per_s"] / row["cpu"]["steps_per_s"]
+            for impl in args.backends:
+                if impl in row and "cpu" in row and "steps_per_s" in row[impl]:
+                    row[f"{impl}_over_cpu"] = row[impl]["steps_per_s"] / row["cpu"]["steps_per_s"]
             result["rows"].append(row)
             print(json.dumps(row), flush=True)
             save()
     if gaits:
-        backend = "cpu" if args.no_mjx else "mjx"
+        backend = "cpu" if args.no_mjx else args.backends[0]
         result["fidelity"] = {"keeps": None, "gaits": []}  # "keeps" is set once every gait set is judged
         for p, g in zip(args.fidelity, gaits, strict=True):
             result["fidelity"]["gaits"].append(lever_fidelity(p, g, args.set, args.fidelity_seconds, backend))

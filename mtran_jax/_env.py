@@ -5,9 +5,10 @@
   jaxlib >= 0.11 no longer knows it).
 - XLA's GPU scatter-adds are not bit-repeatable, and contact dynamics amplify the last-bit
   differences (150 episodes of (a) evaluated twice on an H100 differed in 116 fitness values, by up
-  to 0.54): we add ``--xla_gpu_deterministic_ops=true`` (same seed, same result; measured 0.54x the
-  speed at population 150 and 0.43x at 1,500 on an H100, 0.55x at 4,096 on an H200) unless
-  MTRAN_DETERMINISTIC=0. It changes nothing on the CPU.
+  to 0.54): we add ``--xla_gpu_deterministic_ops=true`` (same seed, same result on the mjx backend; it
+  costs speed, see docs/benchmarks) unless MTRAN_DETERMINISTIC=0. It changes nothing on the CPU and
+  does not reach Warp's kernels. ``mtran`` decides it per command before JAX starts
+  (``set_deterministic``): on for ``--deterministic`` and the mjx backend, off for warp.
 - Headless rendering through EGL where libEGL exists, unless MUJOCO_GL is set.
 """
 
@@ -39,3 +40,33 @@ if "MUJOCO_GL" not in os.environ:
 
     if ctypes.util.find_library("EGL"):  # mujoco fails to import with MUJOCO_GL=egl and no libEGL
         os.environ["MUJOCO_GL"] = "egl"
+
+
+def deterministic() -> bool:
+    """Whether XLA's deterministic GPU ops are in force (as XLA_FLAGS says)."""
+    return "xla_gpu_deterministic_ops=true" in os.environ.get("XLA_FLAGS", "")
+
+
+def set_deterministic(on: bool) -> None:
+    """Turn XLA's deterministic GPU ops on or off; XLA reads its flags once, when JAX's first backend
+    starts, so this must come before (a later call is refused)."""
+    if on == deterministic():
+        return
+    from jax._src import xla_bridge
+
+    if xla_bridge.backends_are_initialized():
+        raise RuntimeError("set_deterministic: JAX's backends have started; XLA no longer reads its flags")
+    flags = [f for f in os.environ.get("XLA_FLAGS", "").split() if "xla_gpu_deterministic_ops" not in f]
+    os.environ["XLA_FLAGS"] = " ".join(flags + ([DETERMINISTIC_FLAG] if on else []))
+
+
+def gpu_likely() -> bool:
+    """Whether JAX will find a GPU, guessed without starting it (for flags that must precede it): a
+    CUDA plugin installed, an NVIDIA driver loaded and JAX_PLATFORMS not limited to the CPU."""
+    import importlib.util
+
+    platforms = os.environ.get("JAX_PLATFORMS", "")
+    if platforms and "cuda" not in platforms and "gpu" not in platforms:
+        return False
+    plugin = any(importlib.util.find_spec(n) for n in ("jax_cuda13_plugin", "jax_cuda12_plugin"))
+    return plugin and os.path.exists("/proc/driver/nvidia/version")

@@ -11,7 +11,8 @@ import json
 import sys
 from pathlib import Path
 
-from . import _env  # noqa: F401
+from . import _env
+from .backends import CHOICES
 from .errors import MtranError, read_json
 
 DEFAULT_JOB = {"config": "four_legged", "ga.population": 40, "ga.generations": 50}
@@ -260,7 +261,7 @@ def cmd_evolve(args) -> int:
         load(config)  # a bad configuration fails before anything is written
         out = args.out or f"runs/{Path(str(config)).stem}"
         seeds = _seeds(args.seeds) if args.seeds else None
-        backend = evolve.pick_backend(args.backend or cfg["run"]["backend"])
+        backend = evolve.pick_backend(args.backend or cfg["run"]["backend"], args.deterministic)
         res = evolve.evolve(
             config,
             out,
@@ -276,6 +277,30 @@ def cmd_evolve(args) -> int:
     for b in res.best if distributed.is_primary() else []:
         print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))
     return 0
+
+
+def _determinism(args) -> None:
+    """XLA's deterministic GPU ops, decided before JAX starts: on with --deterministic or for the mjx
+    backend (unless MTRAN_DETERMINISTIC=0), off for warp (its kernels are not repeatable anyway)."""
+    import os
+
+    from .backends import warp_available
+
+    if args.resume:  # the run's own backend
+        try:
+            args.backend = args.backend or json.loads((Path(args.resume) / "config.json").read_text()).get("backend")
+        except (OSError, ValueError):
+            pass
+    name = args.backend or "auto"
+    if name == "warp" and args.deterministic:
+        raise MtranError("--backend warp is not bitwise repeatable (Warp sums with atomics): drop --deterministic, or use --backend mjx")
+    warp = name == "warp" or (name == "auto" and not args.deterministic and warp_available() and _env.gpu_likely())
+    if args.deterministic:
+        _env.set_deterministic(True)
+    elif warp:
+        _env.set_deterministic(False)
+    elif os.environ.get("MTRAN_DETERMINISTIC", "1") != "0":
+        _env.set_deterministic(True)
 
 
 def cmd_bench(args) -> int:
@@ -334,7 +359,10 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR")
     p.add_argument("--paper", action="store_true", help="Table I in full: 150 x 150, 15 s")
     p.add_argument("--resume", metavar="RUN_DIR")
-    p.add_argument("--backend", choices=["auto", "mjx", "cpu"])
+    p.add_argument("--backend", choices=list(CHOICES), help="auto: warp on a GPU with warp-lang, else mjx on a GPU, else cpu")
+    p.add_argument(
+        "--deterministic", action="store_true", help="bitwise repeatable: auto picks mjx (XLA deterministic ops) or cpu"
+    )
     p.add_argument("--optimizer", choices=["ga", "es"])
     p.add_argument("--force", action="store_true", help="replace a run already in --out")
     p.add_argument(
@@ -365,6 +393,8 @@ def main(argv=None) -> int:
 
         cpu_only()
     try:
+        if args.cmd == "evolve":
+            _determinism(args)
         return args.func(args)
     except MtranError as e:
         print(f"mtran {args.cmd}: error: {e}", file=sys.stderr)

@@ -1,14 +1,16 @@
-"""The CPU backend: MuJoCo C through ``mujoco.rollout`` with a persistent thread pool.
+"""The cpu backend: MuJoCo C (float64) through ``mujoco.rollout`` on all CPU cores.
 
-One rollout call per 15 ms control step advances the whole population ``n_sub`` physics
-steps; between calls the CPG of the whole population is stepped by the same JAX code the
-MJX backend uses (``episode.control``), and the same metrics (``episode.finish``) are
-computed. Physics is float64 here, float32 in MJX.
+One rollout call per 15 ms control step advances the whole population ``n_sub`` physics steps
+(each call starts the solver cold: the episode's rule for every backend, see ``episode``); between
+calls the CPG of the whole population steps in JAX (``Host``, the same jitted functions the
+single-episode simulation uses, so one individual here and in ``simulate.run`` is bitwise the same).
 """
 
 from __future__ import annotations
 
+import functools
 import os
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -21,38 +23,59 @@ from .fitness import Metrics
 from .genome import Genome
 
 
-def _usable_cores() -> int:
+def usable_cores() -> int:
     """The cores this process may run on (taskset, Slurm), where the OS says; else all of them."""
     if hasattr(os, "sched_getaffinity"):  # Linux
         return len(os.sched_getaffinity(0)) or 1
     return os.cpu_count() or 1
 
 
-class CpuEvaluator:
-    """``evaluate(genomes) -> Metrics`` for any leading batch shape, on all CPU cores."""
+class Host(NamedTuple):
+    """The controller and metrics of a batch of individuals, jitted once per episode, on the CPU."""
+
+    start: object
+    control: object
+    finish: object
+
+
+@functools.lru_cache(maxsize=16)
+def host(ep: E.Episode) -> Host:
+    return Host(
+        jax.jit(jax.vmap(lambda g: E.start(ep, g))),
+        jax.jit(jax.vmap(lambda g, c, a, t: E.control(ep, g, c, a, t), in_axes=(0, 0, 0, None))),
+        jax.jit(jax.vmap(lambda p, c: E.finish(ep, p, c))),
+    )
+
+
+def start_state(mjm: mujoco.MjModel) -> tuple[mujoco.MjData, np.ndarray]:
+    """(data at the 'init' keyframe after one forward pass, its full physics state)."""
+    d = mujoco.MjData(mjm)
+    mujoco.mj_resetDataKeyframe(mjm, d, mjm.key("init").id)
+    mujoco.mj_forward(mjm, d)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.zeros(mujoco.mj_stateSize(mjm, spec))
+    mujoco.mj_getState(mjm, d, state, spec)
+    return d, state
+
+
+class CpuBackend:
+    """``evaluate(genomes) -> Metrics`` for any leading batch shape, on all CPU cores; ``record``."""
+
+    name = "cpu"
+    traced = False  # evaluate runs on the host, outside jax.jit
 
     def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, nthread: int | None = None):
         self.mjm, self.ep = mjm, ep
-        self.nthread = nthread or _usable_cores()
+        self.nthread = nthread or usable_cores()
         self.datas = [mujoco.MjData(mjm) for _ in range(self.nthread)]
         self.pool = rollout.Rollout(nthread=self.nthread)
-        d = mujoco.MjData(mjm)
-        mujoco.mj_resetDataKeyframe(mjm, d, mjm.key("init").id)
-        mujoco.mj_forward(mjm, d)
-        spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-        self.state0 = np.zeros(mujoco.mj_stateSize(mjm, spec))
-        mujoco.mj_getState(mjm, d, self.state0, spec)
-        self.com0 = d.sensordata[mjm.sensor("com").adr[0] : mjm.sensor("com").adr[0] + 3].copy()
+        d, self.state0 = start_state(mjm)
+        self.com0 = d.sensordata[ep.com_adr : ep.com_adr + 3].copy()
         t = mujoco.mj_stateSize(mjm, mujoco.mjtState.mjSTATE_TIME)
         self.qpos_sl = slice(t, t + mjm.nq)
         self.qvel_sl = slice(t + mjm.nq, t + mjm.nq + mjm.nv)
-        self.com_sl = slice(int(mjm.sensor("com").adr[0]), int(mjm.sensor("com").adr[0]) + 3)
         self.cpu = jax.devices("cpu")[0]
-        self._start = jax.jit(jax.vmap(lambda g: E.start(ep, g)))
-        self._control = jax.jit(jax.vmap(lambda g, c, a, t: E.control(ep, g, c, a, t), in_axes=(0, 0, 0, None)))
-        self._bounds = jax.jit(jax.vmap(lambda q, v, c: E.within_bounds(ep, q, v, c)))
-        self._finish = jax.jit(jax.vmap(lambda p, c: E.finish(ep, p, c)))
-        self._torque = jax.jit(lambda c, w: E.motor_torque(ep, c, w))
+        self.host = host(ep)
 
     def warmup(self, genomes: Genome) -> None:
         """Compiles the CPG and metric steps for this batch shape (kept out of timings): the
@@ -62,19 +85,25 @@ class CpuEvaluator:
     def close(self):
         self.pool.close()
 
+    def record(self, genome: Genome):
+        """(Metrics, Trajectory) of one individual, sampled every control step (MuJoCo C)."""
+        from . import simulate
+
+        return simulate.run(self.mjm, self.ep, genome)
+
     def evaluate(self, genomes: Genome, steps: int | None = None) -> Metrics:
         """Metrics of a batch; ``steps`` limits the control steps (warm-up only)."""
         with jax.default_device(self.cpu):  # the CPG steps stay beside the CPU physics
             return self._evaluate(genomes, ep_steps=steps)
 
     def _evaluate(self, genomes: Genome, ep_steps: int | None = None) -> Metrics:
-        ep, m = self.ep, self.mjm
+        ep, m, h = self.ep, self.mjm, self.host
         lead = genomes.weights.shape[:-2]
         g = jax.tree.map(lambda x: jnp.asarray(x).reshape((-1,) + x.shape[len(lead) :]), genomes)
         g = jax.device_put(g, self.cpu)
         n = g.weights.shape[0]
         state = np.tile(self.state0, (n, 1))
-        carry = self._start(g)
+        carry = h.start(g)
         path = np.zeros((n, ep.n_ctrl + 1, 2))
         path[:, 0] = self.com0[:2]
         loss = np.zeros(n)
@@ -84,19 +113,19 @@ class CpuEvaluator:
         qadr = self.qpos_sl.start + ep.qadr
         dadr = self.qvel_sl.start + ep.dadr
         for t in range(ep.n_ctrl if ep_steps is None else ep_steps):
-            carry, ctrl = self._control(g, carry, state[:, qadr].astype(np.float32), t)
-            ctrl = np.asarray(ctrl, np.float64)
-            control = np.repeat(ctrl[:, None, :], ep.n_sub, axis=1)
+            carry, ctrl = h.control(g, carry, state[:, qadr].astype(np.float32), t)
+            valid &= np.asarray(carry.valid)
+            control = np.repeat(np.asarray(ctrl, np.float64)[:, None, :], ep.n_sub, axis=1)
             self.pool.rollout(m, self.datas, state, control, nstep=ep.n_sub, state=out_state, sensordata=out_sens)
-            omega = np.concatenate([state[:, None, dadr], out_state[:, :-1, dadr]], axis=1)
-            torque = np.asarray(self._torque(ctrl[:, None, :], omega), np.float64)
-            loss += np.abs(torque * omega).sum(axis=(1, 2)) * ep.timestep
+            for k in range(ep.n_sub):  # the loss, step by step in the order simulate.run adds it
+                omega = state[:, dadr] if k == 0 else out_state[:, k - 1, dadr]
+                loss += E.power(ep, out_sens[:, k], omega, np)
             state = out_state[:, -1].copy()
-            com = out_sens[:, -1, self.com_sl]
-            ok = np.asarray(self._bounds(state[:, self.qpos_sl], state[:, self.qvel_sl], com))
-            valid &= ok
+            com = out_sens[:, -1, ep.com_adr : ep.com_adr + 3]
+            valid &= E.within_bounds(ep, state[:, self.qpos_sl], state[:, self.qvel_sl], com, np)
             state[~valid] = self.state0  # a failed individual idles at the start state
             path[:, t + 1] = np.where(valid[:, None], com[:, :2], path[:, t])
-        carry = carry._replace(loss=np.asarray(loss, np.float32), valid=np.asarray(valid))
-        metrics = self._finish(jnp.asarray(path, jnp.float32), carry)
+            carry = carry._replace(valid=jnp.asarray(valid))
+        carry = carry._replace(loss=jnp.asarray(loss, jnp.float32), valid=jnp.asarray(valid))
+        metrics = h.finish(jnp.asarray(path, jnp.float32), carry)
         return jax.tree.map(lambda x: np.asarray(x).reshape(lead + x.shape[1:]), metrics)

@@ -46,10 +46,9 @@ def load_best(path: str | Path) -> tuple[morphology.Morphology, dict, genome.Gen
 def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend: str = "cpu") -> dict:
     """Fitness, speed (m/s) and validity of each genome under ``cfg`` on ``backend``."""
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
-    run, closer = runner.make_evaluator(backend, mjm, episode.make_episode(mjm, morph, cfg))
-    m = jax.device_get(run(genomes))
-    if closer is not None:
-        closer.close()
+    sim = runner.make_backend(backend, mjm, episode.make_episode(mjm, morph, cfg), sizes=runner._sizes(backend, mjm, cfg["physics"]))
+    m = jax.device_get(sim.evaluate(genomes))
+    sim.close()
     return {
         "fitness": np.asarray(m.fitness).tolist(),
         "speed": np.asarray(m.speed).tolist(),

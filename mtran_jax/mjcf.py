@@ -281,6 +281,7 @@ def build_xml(
         equality.append(f'    <weld name="loop_{w.name(a)}_{w.name(p)}" body1="{w.name(a)}" body2="{w.name(p)}"/>')
         excludes.append(f'    <exclude body1="{w.name(a)}" body2="{w.name(p)}"/>')
     sensors = [f'    <subtreecom name="com" body="{w.name(root)}"/>']
+    sensors += [f'    <actuatorfrc name="{jn}_force" actuator="{jn}"/>' for jn in morph.joint_names()]  # the loss's torque
     for s in w.sites if connection_sensors else []:
         sensors += [f'    <force name="{s}_force" site="{s}"/>', f'    <torque name="{s}_torque" site="{s}"/>']
     verts = _d_shape(w.h)

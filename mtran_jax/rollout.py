@@ -1,14 +1,19 @@
-"""The MJX backend: one individual's episode as a ``lax.scan``, the population by ``vmap``.
+"""The mjx and warp backends: one individual's episode as a ``lax.scan`` of MJX steps, the population
+by ``vmap``; ``impl`` is MJX's implementation: ``jax`` (XLA) or ``warp`` (MuJoCo Warp's kernels, where
+``mjx.step``'s batching rule makes the whole population one Warp call).
 
-The model is built and ``mjx.put_model`` called once; ``make_evaluator`` returns a jitted
-function of a batch of genomes whose shape fixes the compilation (new genomes of the same
-shape never recompile).
+The model is built and ``mjx.put_model`` called once; ``MjxBackend.evaluate`` is a jitted function
+of a batch of genomes whose shape fixes the compilation (new genomes of the same shape never
+recompile). The episode's rules are those of ``episode``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
+import sys
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -21,83 +26,179 @@ from . import episode as E
 
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints when optional warp is absent
     from mujoco import mjx
+if "warp" in sys.modules:  # Warp's start banner and per-module load lines: warnings only (the progress line stays readable)
+    sys.modules["warp"].config.log_level = sys.modules["warp"].LOG_WARNING
+    sys.modules["warp"].config.quiet = True
 from .fitness import Metrics
 from .genome import Genome
 
 _forward = jax.jit(mjx.forward)  # one wrapper: its compiled programs are reused by every evaluator of a process
 
+# MuJoCo Warp's overflow bits that mean lost data (contacts, constraint rows); the iteration-limit bits
+# (1 << 9, 1 << 10) only say the solver stopped at its iteration count, as the jax impl always may
+DROPPED = (1 << 0) | (1 << 1) | (1 << 2) | (1 << 3) | (1 << 4) | (1 << 5) | (1 << 7) | (1 << 8)
 
-def initial_data(mjm: mujoco.MjModel, mx: mjx.Model) -> mjx.Data:
-    """The episode's start state: the 'init' keyframe after one forward pass.
 
-    Jitted: run eagerly, ``mjx.forward`` dispatches (and compiles) some 900 small programs, 30.6 s (two_module)
-    to 44.6 s ((a)) on a 2-core CPU in every process; as one program it compiles in 5.8-15.8 s, once, into
-    the persistent cache.
-    """
-    d = mjx.make_data(mjm, device=jax.local_devices()[0])
+def put_model(mjm: mujoco.MjModel, device, impl: str):
+    """``mjx.put_model``; for warp, quiet: Warp's module-load lines off and its overflow prints off
+    (overflow is read from the data and reported by the run, one line naming the setting to raise)."""
+    if impl != "warp":
+        return mjx.put_model(mjm, device=device)
+    mx = mjx.put_model(mjm, device=device, impl="warp")
+    return mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0)))
+
+
+class Sizes(NamedTuple):
+    """Warp's preallocated constraint sizes: contacts per world (the pool is their total over the
+    batch) and constraint rows per world."""
+
+    contacts: int
+    rows: int
+
+
+def warp_sizes(mjm: mujoco.MjModel, contacts: int = 0, rows: int = 0) -> Sizes:
+    """Sizes from the settings, 0 meaning from the structure: 4 contacts per colliding geom (a
+    block on the ground touches at up to 4 points), and per contact 2 (condim - 1) pyramid rows
+    plus the welds' 6, one per limited joint and per frictional dof."""
+    ngeom = int(np.sum((mjm.geom_contype != 0) | (mjm.geom_conaffinity != 0)))
+    contacts = contacts or 4 * ngeom
+    condim = int(mjm.geom_condim.max()) if mjm.ngeom else 3
+    auto = contacts * max(1, 2 * (condim - 1)) + 6 * mjm.neq + int(mjm.jnt_limited.sum()) + int(np.sum(mjm.dof_frictionloss > 0))
+    return Sizes(contacts, rows or auto)
+
+
+def initial_data(mjm: mujoco.MjModel, mx, impl: str = "jax", nworld: int = 1, sizes: Sizes | None = None):
+    """The episode's start state: the 'init' keyframe after one forward pass (jitted: eagerly,
+    ``mjx.forward`` would dispatch some 900 small programs in every process)."""
+    dev = jax.local_devices()[0]
+    if impl == "warp":
+        sizes = sizes or warp_sizes(mjm)
+        d = mjx.make_data(mjm, device=dev, impl="warp", naconmax=nworld * sizes.contacts, njmax=sizes.rows)
+    else:
+        d = mjx.make_data(mjm, device=dev)
     d = d.replace(qpos=jnp.asarray(mjm.key("init").qpos, d.qpos.dtype))
     return _forward(mx, d)
 
 
-def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode):
-    """episode(genome) -> Metrics of one individual."""
-    mx = mjx.put_model(mjm, device=jax.local_devices()[0])  # MJX's default is jax.devices()[0], maybe remote
-    d0 = initial_data(mjm, mx)
+class Step(NamedTuple):
+    """What a recorded episode keeps of each control step."""
+
+    qpos: jax.Array
+    velocity: jax.Array
+    output: jax.Array
+    coupling: jax.Array
+    com: jax.Array
+    torque: jax.Array
+
+
+def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworld: int = 1, sizes=None, record=False):
+    """episode(genome) -> (Metrics, overflow bits) of one individual, vmapped over ``nworld`` of them
+    (warp sizes its contact pool by it); with ``record`` also the per-step ``Step``."""
+    dev = jax.local_devices()[0]  # MJX's default is jax.devices()[0], maybe another process's
+    with jax.ensure_compile_time_eval():  # concrete even when built inside a trace (the batch size is known there)
+        mx = put_model(mjm, dev, impl)
+        d0 = initial_data(mjm, mx, impl, nworld, sizes)
+        com0 = np.asarray(d0.sensordata[ep.com_adr : ep.com_adr + 3])
     qadr, dadr = jnp.asarray(ep.qadr), jnp.asarray(ep.dadr)
-    com_adr = int(mjm.sensor("com").adr[0])
+    warp = impl == "warp"
 
     def episode(genome: Genome):
         def substep(c, _):
             d, loss = c
-            omega = d.qvel[dadr]  # velocity the actuator force is computed from
+            omega = d.qvel[dadr]  # the velocity the step's actuator force comes from
             d = mjx.step(mx, d)
-            return (d, loss + jnp.sum(jnp.abs(d.actuator_force * omega)) * ep.timestep), None
+            return (d, loss + E.power(ep, d.sensordata, omega)), None
 
         def control_step(c, t):
-            d, carry = c
+            d, carry, xy, ovf = c
             carry, ctrl = E.control(ep, genome, carry, d.qpos[qadr], t)
-            (d, loss), _ = jax.lax.scan(
-                substep, (d.replace(ctrl=ctrl), carry.loss), None, length=ep.n_sub, unroll=ep.unroll_substeps
-            )
-            com = d.sensordata[com_adr : com_adr + 3]
-            valid = carry.valid & E.within_bounds(ep, d.qpos, d.qvel, com)
-            d = jax.tree.map(lambda x, x0: jnp.where(valid, x, x0), d, d0)  # a failed one idles
-            carry = carry._replace(loss=loss, valid=valid)
-            return (d, carry), com[:2]
+            d = d.replace(ctrl=ctrl, qacc_warmstart=jnp.zeros_like(d.qacc_warmstart))  # cold start, as every backend
+            (d, loss), _ = jax.lax.scan(substep, (d, carry.loss), None, length=ep.n_sub, unroll=ep.unroll_substeps)
+            com = d.sensordata[ep.com_adr : ep.com_adr + 3]
+            carry, xy = E.check(ep, carry, loss, d.qpos, d.qvel, com, xy)
+            if warp:
+                ovf = ovf | d._impl.overflow.reshape(()).astype(jnp.int32)
+            force = d.sensordata[ep.force_adr : ep.force_adr + ep.num]
+            out = Step(d.qpos, d.qvel[dadr], ctrl, carry.cpg[:, 0], com, force)
+            d = d.where(~carry.valid, d0)  # a failed one idles at the start state
+            return (d, carry, xy, ovf), (xy, out if record else None)
 
         carry0 = E.start(ep, genome)
-        (_, carry), path = jax.lax.scan(control_step, (d0, carry0), jnp.arange(ep.n_ctrl), unroll=ep.unroll)
-        path = jnp.concatenate([d0.sensordata[com_adr : com_adr + 2][None], path])
-        return E.finish(ep, path, carry)
+        xy0 = d0.sensordata[ep.com_adr : ep.com_adr + 2]
+        c0 = (d0, carry0, xy0, jnp.int32(0))
+        (_, carry, _, ovf), (path, steps) = jax.lax.scan(control_step, c0, jnp.arange(ep.n_ctrl), unroll=ep.unroll)
+        metrics = E.finish(ep, jnp.concatenate([xy0[None], path]), carry)
+        return (metrics, ovf & DROPPED, steps) if record else (metrics, ovf & DROPPED)
 
+    episode.com0 = com0
     return episode
 
 
-def make_evaluator(mjm: mujoco.MjModel, ep: E.Episode, devices=None):
-    """A jitted ``evaluate(genomes) -> Metrics`` over any leading batch shape.
+class MjxBackend:
+    """``evaluate(genomes) -> Metrics`` over any leading batch shape, jitted (it may also be traced
+    inside a larger jitted program: ``traced``); ``record(genome)``; ``overflow`` after an
+    evaluation: how many individuals lost contacts or constraint rows (warp only).
 
-    With more than one local device the flattened population axis is sharded over a
-    ``jax.sharding.Mesh`` of them (``NamedSharding``, axis 'pop'), padded to a multiple of the
-    device count; XLA partitions the vmapped episodes and gathers their metrics (a few numbers per
-    individual) onto every device, so the reductions that follow do not depend on the layout.
+    With more than one device the flattened population axis is sharded over a ``jax.sharding.Mesh``
+    of them (``NamedSharding``, axis 'pop'), padded to a multiple of the device count; the metrics
+    are gathered onto every device, so the reductions that follow do not depend on the layout.
     """
-    batched = jax.vmap(make_episode_fn(mjm, ep))
-    devices = list(devices or jax.local_devices())
-    mesh = Mesh(np.array(devices), ("pop",)) if len(devices) > 1 else None
 
-    @jax.jit
-    def evaluate(genomes: Genome) -> Metrics:
+    traced = True
+
+    def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, devices=None, impl: str = "jax", sizes: Sizes | None = None):
+        self.mjm, self.ep, self.impl, self.name = mjm, ep, impl, "mjx" if impl == "jax" else impl
+        self.sizes = sizes if impl != "warp" else (sizes or warp_sizes(mjm))
+        self.devices = list(devices or jax.local_devices())
+        self.mesh = Mesh(np.array(self.devices), ("pop",)) if len(self.devices) > 1 else None
+        self.evaluate_with_overflow = jax.jit(self._evaluate)
+
+    @functools.lru_cache(maxsize=8)  # noqa: B019  (one episode program per batch size, per backend)
+    def _batched(self, nworld: int):
+        per_device = nworld // len(self.devices)
+        return jax.vmap(make_episode_fn(self.mjm, self.ep, self.impl, per_device, self.sizes))
+
+    def _evaluate(self, genomes: Genome):
         lead = genomes.weights.shape[:-2]
         flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(lead) :]), genomes)
         n = flat.weights.shape[0]
-        if mesh is not None:
-            pad = (-n) % len(devices)
+        if self.mesh is not None:
+            pad = (-n) % len(self.devices)
             flat = jax.tree.map(lambda x: jnp.concatenate([x, x[:pad]]), flat)
-            flat = jax.lax.with_sharding_constraint(flat, NamedSharding(mesh, P("pop")))
-        out = batched(flat)
-        if mesh is not None:  # metrics whole on every device: the GA's sums then run in one order on any layout
-            out = jax.lax.with_sharding_constraint(out, NamedSharding(mesh, P()))
-        out = jax.tree.map(lambda x: x[:n], out)
-        return jax.tree.map(lambda x: x.reshape(lead + x.shape[1:]), out)
+            flat = jax.lax.with_sharding_constraint(flat, NamedSharding(self.mesh, P("pop")))
+        out, ovf = self._batched(flat.weights.shape[0])(flat)
+        if self.mesh is not None:  # metrics whole on every device: the GA's sums then run in one order on any layout
+            out, ovf = jax.lax.with_sharding_constraint((out, ovf), NamedSharding(self.mesh, P()))
+        out = jax.tree.map(lambda x: x[:n].reshape(lead + x.shape[1:]), out)
+        return out, jnp.sum(ovf[:n] != 0)
 
-    return evaluate
+    def evaluate(self, genomes: Genome) -> Metrics:
+        return self.evaluate_with_overflow(genomes)[0]
+
+    def record(self, genome: Genome):
+        """(Metrics, Trajectory) of one individual on this backend (connection forces: NaN, the
+        cpu backend's record has them)."""
+        from . import cpg as C
+        from .simulate import Trajectory
+
+        episode = make_episode_fn(self.mjm, self.ep, self.impl, 1, self.sizes, record=True)
+        m, _, s = jax.device_get(jax.jit(jax.vmap(episode))(jax.tree.map(lambda x: jnp.asarray(x)[None], genome)))
+        m, s = jax.tree.map(lambda x: np.asarray(x[0]), (m, s))
+        ep, T = self.ep, self.ep.n_ctrl
+        qpos = s.qpos.astype(np.float64)
+        feed = s.coupling @ np.asarray(genome.weights, np.float32).T  # W y at each step
+        traj = Trajectory(
+            time=np.arange(1, T + 1) * ep.control_dt,
+            qpos=qpos,
+            angles=qpos[:, ep.qadr],
+            velocity=s.velocity.astype(np.float64),
+            output=s.output.astype(np.float64),
+            coupling=np.asarray(C.coupling(jnp.asarray(feed), ep.num), np.float64),  # s1 of eq (3)
+            com=np.concatenate([episode.com0[None], s.com]).astype(np.float64),
+            torque=s.torque.astype(np.float64),
+            connection_force=np.full(T, np.nan),
+        )
+        return m, traj
+
+    def close(self):
+        pass

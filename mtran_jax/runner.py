@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from . import checkpoint, distributed, episode, fitness, mjcf, morphology, optimizers
+from . import _env, backends, checkpoint, distributed, episode, fitness, mjcf, morphology, optimizers
 from . import settings as S
 from .errors import MtranError
 from .genome import Genome
@@ -45,6 +45,23 @@ class Result:
     history: list[list[dict]]  # per run, per generation
     best: list[dict]  # per run: genome and metrics
     stopped: list[str]
+    warnings: list[str] = dataclasses.field(default_factory=list)  # e.g. warp overflows, one line each
+
+
+def _sizes(backend: str, mjm, phy):
+    """warp's contact and constraint-row sizes from the settings (0: from the structure)."""
+    if backend != "warp":
+        return None
+    from .rollout import warp_sizes
+
+    return warp_sizes(mjm, phy["contacts"], phy["rows"])
+
+
+def _overflow_line(n: int, gen: int, sizes) -> str:
+    return (
+        f"generation {gen}: warp dropped contacts or constraint rows in {n} individuals (their physics is wrong): "
+        f"raise physics.contacts (now {sizes.contacts} per world) or physics.rows (now {sizes.rows} per world)"
+    )
 
 
 def versions() -> dict:
@@ -63,35 +80,27 @@ def versions() -> dict:
     }
 
 
-def pick_backend(name: str) -> str:
-    if name == "auto":
-        return "mjx" if jax.default_backend() == "gpu" else "cpu"
-    return name
+def pick_backend(name: str, deterministic: bool = False) -> str:
+    """``auto``: warp on a GPU where warp-lang imports, else mjx on a GPU, else cpu (``backends.pick``)."""
+    return backends.pick(name, deterministic)
 
 
 def cpu_only() -> None:
     """Keep this process's JAX on the CPU (call before JAX's first use). A cpu-backend run on a GPU
     host would otherwise start JAX's GPU client, which takes 75% of the card's memory at start-up:
-    a GPU run beside it then fails to allocate (seen on an H100 host, session 4)."""
+    a GPU run beside it then fails to allocate."""
     jax.config.update("jax_platforms", "cpu")
 
 
-def make_evaluator(backend: str, mjm, ep, devices: int = 0):
-    """The backend's evaluate function (and an object to close, or None). ``devices``: how many
-    local devices the mjx backend shards the population over (0: all)."""
-    if backend == "mjx":
-        from . import rollout
-
-        if jax.process_count() > 1:  # one global mesh over the devices of every process
-            return rollout.make_evaluator(mjm, ep, jax.devices()), None
-        local = jax.local_devices()
-        return rollout.make_evaluator(mjm, ep, local[: devices or len(local)]), None
+def make_backend(name: str, mjm, ep, devices: int = 0, sizes=None):
+    """The backend object (``backends.make``); ``devices``: how many local devices the mjx and warp
+    backends shard the population over (0: all; every process's, in a multi-process run)."""
     if jax.process_count() > 1:
-        raise MtranError("a multi-process run needs --backend mjx (the cpu backend runs on one host)")
-    from . import cpu_backend
-
-    ev = cpu_backend.CpuEvaluator(mjm, ep)
-    return ev.evaluate, ev
+        if name == "cpu":
+            raise MtranError("a multi-process run needs --backend mjx or warp (the cpu backend runs on one host)")
+        return backends.make(name, mjm, ep, jax.devices(), sizes)
+    local = jax.local_devices()
+    return backends.make(name, mjm, ep, local[: devices or len(local)], sizes)
 
 
 def _generation_metrics(m: fitness.Metrics) -> dict:
@@ -128,8 +137,9 @@ def migrate(opt_state, generation, interval: int, migrants: int):
     return opt_state._replace(population=jax.tree.map(lambda a, b: jnp.where(now, a, b), moved, pop))
 
 
-def make_step(opt: optimizers.Optimizer, evaluate, backend: str, island: tuple[int, int] = (0, 0)):
-    """generation_step(state) -> (state, metrics): evaluate, reproduce, keep the best."""
+def make_step(opt: optimizers.Optimizer, backend, island: tuple[int, int] = (0, 0)):
+    """generation_step(state) -> (state, metrics): evaluate, reproduce, keep the best. The metrics'
+    ``overflow``: individuals whose simulation dropped contacts or constraint rows (warp)."""
     ask = jax.vmap(opt.ask)
     tell = jax.vmap(opt.tell)
 
@@ -149,11 +159,13 @@ def make_step(opt: optimizers.Optimizer, evaluate, backend: str, island: tuple[i
         gen = state.generation + 1
         return RunState(new_opt, gen, best, best_f, state.active), gm
 
-    if backend == "mjx":
+    if backend.traced:
 
         def step(state):
             pop = ask(state.opt)
-            return after(state, pop, evaluate(pop))
+            m, overflow = backend.evaluate_with_overflow(pop)
+            state, gm = after(state, pop, m)
+            return state, gm | {"overflow": overflow}
 
         # several processes: the bookkeeping comes back whole on every one (XLA gathers it)
         return jax.jit(step, out_shardings=distributed.replicated()) if jax.process_count() > 1 else jax.jit(step)
@@ -161,8 +173,9 @@ def make_step(opt: optimizers.Optimizer, evaluate, backend: str, island: tuple[i
 
     def step(state):
         pop = ask_j(state.opt)
-        m = jax.tree.map(jnp.asarray, evaluate(pop))
-        return after_j(state, pop, m)
+        m = jax.tree.map(jnp.asarray, backend.evaluate(pop))
+        state, gm = after_j(state, pop, m)
+        return state, gm | {"overflow": 0}
 
     return step
 
@@ -191,6 +204,7 @@ def _frozen(config_data: dict, cfg, seeds, backend, optimizer) -> dict:
         "seeds": list(seeds),
         "backend": backend,
         "optimizer": optimizer,
+        "deterministic": _env.deterministic(),  # XLA's deterministic GPU ops in force
         "versions": versions(),
     }
 
@@ -302,16 +316,19 @@ def evolve(
             if distributed.is_primary():
                 _prepare_out(out, force)
     morph = morphology.parse(config_data, str(config_data.get("name", config)))
-    where = "MJX on " + jax.default_backend().upper() if backend == "mjx" else "MuJoCo C on all CPU cores"
+    where = {"mjx": "MJX (jax impl)", "warp": "MJX (warp impl)"}.get(backend, "MuJoCo C on all CPU cores")
+    where += f" on {jax.default_backend().upper()}" if backend != "cpu" else ""
     log(f"mtran evolve: {morph.name}, backend {backend} ({where}), {optimizer}, output {out}")
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     ep = episode.make_episode(mjm, morph, cfg)
     opt = optimizers.make(optimizer, cfg, morph)
-    evaluate, closer = make_evaluator(backend, mjm, ep, cfg["run"]["devices"])
+    phy = cfg["physics"]
+    sim = make_backend(backend, mjm, ep, cfg["run"]["devices"], _sizes(backend, mjm, phy))
     island = (cfg["island"]["interval"], cfg["island"]["migrants"]) if len(seeds) > 1 else (0, 0)
-    step = make_step(opt, evaluate, backend, island)
+    step = make_step(opt, sim, island)
     state = distributed.replicate(init_state(opt, seeds, morph.num))
     history: list[list[dict]] = [[] for _ in seeds]
+    warnings: list[str] = []
     stopped = ["generations" for _ in seeds]  # why each seed's run ended (stored in the checkpoints)
     ckpt = None
     if out is not None:
@@ -352,14 +369,19 @@ def evolve(
             state, gm = step(state)
             gm = jax.tree.map(np.asarray, gm)
             secs = last = time.time() - t0
+            if int(gm["overflow"]) > 0:
+                warnings.append(_overflow_line(int(gm["overflow"]), int(state.generation), sim.sizes))
+                log(f"warning: {warnings[-1]}")
             active = np.asarray(state.active).copy()
             gen = int(state.generation)
             for r in range(len(seeds)):
                 if not active[r]:
                     continue
-                row = {"generation": gen} | {k: float(gm[k][r]) for k in gm if k not in ("index", "valid")}
+                row = {"generation": gen} | {k: float(gm[k][r]) for k in gm if k not in ("index", "valid", "overflow")}
                 row["valid"] = int(gm["valid"][r])
                 row["seconds"] = secs
+                if int(gm["overflow"]):
+                    row["overflow"] = int(gm["overflow"])  # of the whole batch
                 history[r].append(row)
                 if _stopped(history[r], cfg):
                     active[r] = False
@@ -377,14 +399,13 @@ def evolve(
         bar.close()
         if ckpt is not None:
             ckpt.close()
-        if closer is not None:
-            closer.close()
+        sim.close()
     best = []
     for r in range(len(seeds)):
         g = jax.tree.map(lambda x, r=r: np.asarray(x[r]), state.best)
         h = history[r][-1] if history[r] else {}
         best.append({"seed": seeds[r], "fitness": float(state.best_fitness[r]), "genome": g, "last": h})
-    result = Result(out, history, best, stopped)
+    result = Result(out, history, best, stopped, warnings)
     if out is not None and outputs and distributed.is_primary():
         from . import report
 

@@ -13,6 +13,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .backends import CHOICES
 from .errors import MtranError
 
 Settings = dict[str, dict[str, Any]]
@@ -26,7 +27,7 @@ _CHOICES = {
     "episode.heading": ("free", "fixed"),
     "ga.network": ("global", "local"),
     "run.optimizer": ("ga", "es"),
-    "run.backend": ("auto", "mjx", "cpu"),
+    "run.backend": CHOICES,
 }
 
 
@@ -158,6 +159,8 @@ def validate(tree: Settings) -> None:
         (tree["motor"]["no_load_speed"] > 0, "motor.no_load_speed", "must be positive"),
         (tree["physics"]["iterations"] >= 1, "physics.iterations", "must be at least 1"),
         (tree["physics"]["unroll"] >= 1, "physics.unroll", "must be at least 1"),
+        (tree["physics"]["contacts"] >= 0, "physics.contacts", "must not be negative (0: from the structure)"),
+        (tree["physics"]["rows"] >= 0, "physics.rows", "must not be negative (0: from the structure)"),
         (tree["run"]["runs"] >= 1, "run.runs", "must be at least 1"),
         (tree["run"]["checkpoint_every"] >= 1, "run.checkpoint_every", "must be at least 1"),
         (tree["run"]["devices"] >= 0, "run.devices", "must not be negative (0: all local devices)"),

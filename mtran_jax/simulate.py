@@ -1,6 +1,7 @@
-"""One individual on MuJoCo C, sampled every 15 ms: the trajectory used for analysis,
-plots, videos and playback sequences. The controller is the shared ``episode.control``;
-optional playback mode drives the joints with a position servo through the same motors.
+"""One individual on MuJoCo C, sampled every 15 ms: the trajectory used for analysis, plots, videos
+and playback sequences (the cpu backend's ``record``). The episode's rules are those of every
+backend (``episode``); optional playback mode drives the joints with a position servo through the
+same motors.
 """
 
 from __future__ import annotations
@@ -62,51 +63,63 @@ def run(
     playback: np.ndarray | None = None,
     push: Callable[[float, mujoco.MjData], None] | None = None,
 ) -> tuple[Metrics, Trajectory]:
-    """Simulates one episode: the CPG of ``genome`` or, with ``playback`` (T, num) target
-    angles, the position servo. ``push(t, d)`` may set ``d.xfrc_applied`` each step."""
-    d = mujoco.MjData(mjm)
-    mujoco.mj_resetDataKeyframe(mjm, d, mjm.key("init").id)
-    mujoco.mj_forward(mjm, d)
-    com_adr = int(mjm.sensor("com").adr[0])
-    step = jax.jit(lambda g, c, a, t: E.control(ep, g, c, a, t))
+    """Simulates one episode under the rules of ``episode`` (those of every backend): the CPG of
+    ``genome`` or, with ``playback`` (T, num) target angles, the position servo. ``push(t, d)`` may
+    set ``d.xfrc_applied`` each step. Without playback or push, its metrics are bitwise those of the
+    cpu backend for the same genome."""
+    from .cpu_backend import host, start_state
+
+    d, state0 = start_state(mjm)
+    h = host(ep)
     law = servo(ep)
     num = ep.num
     if genome is None:
         genome = Genome(jnp.zeros((num, num), jnp.int8), jnp.zeros((num, 4), jnp.float32))
-    carry = E.start(ep, genome)
+    g = jax.tree.map(lambda x: jnp.asarray(x)[None], genome)  # a batch of one, as the cpu backend steps it
+    cpu = jax.devices("cpu")[0]
+    with jax.default_device(cpu):
+        carry = h.start(g)
     T = ep.n_ctrl
     rec = {k: np.zeros((T, num)) for k in ("angles", "velocity", "output", "coupling", "torque")}
     qpos, com = np.zeros((T, mjm.nq)), np.zeros((T + 1, 3))
+    path = np.zeros((T + 1, 2))
     force = np.zeros(T)
-    com[0] = d.sensordata[com_adr : com_adr + 3]
+    com[0] = d.sensordata[ep.com_adr : ep.com_adr + 3]
+    path[0] = com[0, :2]
     loss, valid = 0.0, True
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     for t in range(T):
         angles = d.qpos[ep.qadr].copy()
-        carry, out = step(genome, carry, jnp.asarray(angles, jnp.float32), t)
-        feed = jnp.matmul(genome.weights.astype(jnp.float32), carry.cpg[:, 0], precision="highest")
+        with jax.default_device(cpu):
+            carry, out = h.control(g, carry, angles[None].astype(np.float32), t)
+        out = np.asarray(out[0], np.float64)
+        valid = valid and bool(carry.valid[0])
+        feed = jnp.matmul(genome.weights.astype(jnp.float32), carry.cpg[0, :, 0], precision="highest")
         rec["coupling"][t] = np.asarray(C.coupling(feed, num))  # s1 of eq (3)
-        rec["output"][t] = np.asarray(out)
+        rec["output"][t] = out
+        d.qacc_warmstart[:] = 0.0  # each control step starts the solver cold, as on every backend
         for _ in range(ep.n_sub):
-            if playback is not None:
-                d.ctrl[:] = law(playback[min(t, len(playback) - 1)], d.qpos[ep.qadr], d.qvel[ep.dadr])
-            else:
-                d.ctrl[:] = np.asarray(out)
+            d.ctrl[:] = out if playback is None else law(playback[min(t, len(playback) - 1)], d.qpos[ep.qadr], d.qvel[ep.dadr])
             if push is not None:
                 push(d.time, d)
             omega = d.qvel[ep.dadr].copy()
             mujoco.mj_step(mjm, d)
-            loss += float(np.abs(d.actuator_force * omega).sum()) * ep.timestep
-        c = d.sensordata[com_adr : com_adr + 3]
-        valid = valid and bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-        valid = valid and bool(c[2] < ep.height_limit and np.linalg.norm(d.qvel[:3]) < ep.speed_limit)
+            loss += E.power(ep, d.sensordata, omega, np)
+        c = d.sensordata[ep.com_adr : ep.com_adr + 3].copy()
+        valid = valid and bool(E.within_bounds(ep, d.qpos, d.qvel, c, np))
         com[t + 1] = c
+        path[t + 1] = c[:2] if valid else path[t]
         qpos[t] = d.qpos
         rec["angles"][t] = d.qpos[ep.qadr]
         rec["velocity"][t] = d.qvel[ep.dadr]
         rec["torque"][t] = d.actuator_force
         force[t] = _connection_force(mjm, d)
-    carry = carry._replace(loss=jnp.float32(loss), valid=jnp.bool_(valid))
-    metrics = E.finish(ep, jnp.asarray(com[:, :2], jnp.float32), carry)
+        if not valid:  # a failed individual idles at the start state
+            mujoco.mj_setState(mjm, d, state0, spec)
+        carry = carry._replace(valid=jnp.asarray([valid]))
+    carry = carry._replace(loss=jnp.asarray([loss], jnp.float32), valid=jnp.asarray([valid]))
+    with jax.default_device(cpu):
+        metrics = jax.tree.map(lambda x: x[0], h.finish(jnp.asarray(path[None], jnp.float32), carry))
     if playback is not None:  # no CPG drives the joints: the frequency of the joint motion instead
         half = rec["angles"][T // 2 :]
         freq = np.mean([analysis.frequency(half[:, j], ep.control_dt) for j in range(num)])

@@ -29,8 +29,13 @@ def two_module():
 
 
 @pytest.fixture(scope="session")
-def mjx_evaluate(two_module):
-    from mtran_jax import rollout
+def mjx_backend(two_module):
+    from mtran_jax import backends
 
     morph, mjm, ep, cfg = two_module
-    return rollout.make_evaluator(mjm, ep)
+    return backends.make("mjx", mjm, ep)
+
+
+@pytest.fixture(scope="session")
+def mjx_evaluate(mjx_backend):
+    return mjx_backend.evaluate

@@ -33,10 +33,9 @@ def test_eq7():
 
 
 def test_motor_law_is_what_mujoco_applies(two_module):
-    """The MJCF actuator encodes torque = Ts u - (Ts / w0) omega (biastype affine), u clipped."""
+    """The MJCF actuator encodes torque = Ts u - (Ts / w0) omega (biastype affine), u clipped, and the
+    loss reads that torque from the actuator force sensors."""
     import mujoco
-
-    from mtran_jax import episode as E
 
     _, mjm, ep, _ = two_module
     d = mujoco.MjData(mjm)
@@ -45,8 +44,10 @@ def test_motor_law_is_what_mujoco_applies(two_module):
         d.qvel[ep.dadr] = r.normal(0, 1.5, ep.num)
         d.ctrl[:] = r.uniform(-1.5, 1.5, ep.num)
         mujoco.mj_forward(mjm, d)
-        law = np.asarray(E.motor_torque(ep, jnp.asarray(d.ctrl), jnp.asarray(d.qvel[ep.dadr])))
+        u = np.clip(d.ctrl, -ep.ctrl_limit, ep.ctrl_limit)
+        law = ep.stall_torque * u - (ep.stall_torque / ep.no_load_speed) * d.qvel[ep.dadr]
         np.testing.assert_allclose(d.actuator_force, law, rtol=1e-5, atol=1e-6)
+        np.testing.assert_array_equal(d.sensordata[ep.force_adr : ep.force_adr + ep.num], d.actuator_force)
 
 
 def test_summary_marks_invalid_with_worst():
