@@ -1,9 +1,11 @@
-"""Does a gait evolved on one backend walk the same on the other? Each best.json's genome is
-evaluated on MuJoCo C (the cpu backend, float64) and on MJX (float32, on JAX's default device:
-the GPU where there is one) under the same settings and MJCF; the table gives fitness and speed on
-both and their relative difference.
+"""Do the same genomes walk the same on every backend? Each file's genomes (a best.json's one, or a
+genomes.json's set) are evaluated under the same settings and MJCF on each of ``--backends`` (the first
+is the reference: by default MuJoCo C, the cpu backend, float64); the table gives median fitness and
+speed per backend and the median per-genome change against the reference (``fidelity.compare``: a
+backend that moves either by more than 5% does not keep the gaits).
 
   python experiments/backend_replay.py --best A/best.json [B/best.json ...] --settings calibrated --out DIR
+  python experiments/backend_replay.py --best experiments/results/physics_study/genomes.json --backends cpu warp mjx
 """
 
 from __future__ import annotations
@@ -12,56 +14,69 @@ import json
 from pathlib import Path
 
 import jax
+import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import fidelity, settings
+from mtran_jax import backends, fidelity, settings
 from mtran_jax.cli import Parser, script
 
 
 def replay(morph, cfg, g, backend: str) -> dict:
     r = fidelity.evaluate(morph, cfg, g, backend)
-    return {"fitness": r["fitness"][0], "speed_cm_s": 100 * r["speed"][0], "valid": r["valid"][0]}
+    med = {"fitness": float(np.median(r["fitness"])), "speed_cm_s": 100 * float(np.median(r["speed"]))}
+    med["frequency_hz"] = float(np.median(r["frequency"]))
+    return med | {"valid": all(r["valid"]), "raw": r}
 
 
 def main(argv=None) -> dict:
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--best", nargs="+", type=Path, required=True, help="best.json files")
+    ap.add_argument("--best", nargs="+", type=Path, required=True, help="best.json or genomes.json files")
+    ap.add_argument("--backends", nargs="+", choices=backends.NAMES, default=["cpu", "mjx"], help="the first: reference")
+    ap.add_argument("--top", type=int, default=None, help="the first N genomes of a genomes.json")
     ap.add_argument("--settings", default=None, help="the settings file or preset the genomes evolved under")
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--out", type=Path, default=Path("experiments/results/backend_replay"))
     args = ap.parse_args(argv)
+    ref_name, others = args.backends[0], args.backends[1:]
     rows = []
     for path in args.best:
-        morph, best, g = fidelity.load_genomes(path)
+        morph, best, g = fidelity.load_genomes(path, args.top)
         base = settings.load(args.settings, saved=best.get("settings"))
         cfg = settings.override(base, {"episode.seconds": args.seconds})
-        cpu, mjx = replay(morph, cfg, g, "cpu"), replay(morph, cfg, g, "mjx")
+        runs = {b: replay(morph, cfg, g, b) for b in args.backends}
         row = {
             "configuration": morph.name,
             "best": str(path),
+            "genomes": int(g.weights.shape[0]),
             "recorded_fitness": best.get("fitness"),
-            "cpu": cpu,
-            "mjx": mjx,
-            "mjx_device": jax.devices()[0].device_kind,
-            "fitness_change": (mjx["fitness"] - cpu["fitness"]) / abs(cpu["fitness"]),
-            "speed_change": (mjx["speed_cm_s"] - cpu["speed_cm_s"]) / abs(cpu["speed_cm_s"]),
+            "device": jax.devices()[0].device_kind,
         }
+        for b in args.backends:
+            row[b] = {k: v for k, v in runs[b].items() if k != "raw"}
+        for b in others:
+            cmp = fidelity.compare(runs[ref_name]["raw"], runs[b]["raw"])
+            row[f"{b}_vs_{ref_name}"] = cmp
+        if others:  # signed change of the medians, the first other backend against the reference
+            b, r = runs[others[0]], runs[ref_name]
+            row["fitness_change"] = (b["fitness"] - r["fitness"]) / abs(r["fitness"])
+            row["speed_change"] = (b["speed_cm_s"] - r["speed_cm_s"]) / abs(r["speed_cm_s"])
         rows.append(row)
         print(json.dumps(row), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    doc = {"settings": args.settings, "seconds": args.seconds, "rows": rows}
+    doc = {"settings": args.settings, "seconds": args.seconds, "backends": args.backends, "rows": rows}
     (args.out / "backend_replay.json").write_text(json.dumps(doc, indent=1))
-    lines = [
-        "| config | recorded | MuJoCo C: fitness | cm/s | MJX: fitness | cm/s | change: fitness | speed |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
+    head = "| config | genomes | recorded | " + " | ".join(f"{b}: fitness | cm/s" for b in args.backends)
+    head += "".join(f" | {b} vs {ref_name}: fitness, speed (median per-genome change) | keeps" for b in others) + " |"
+    lines = [head, "|" + "---|" * (3 + 2 * len(args.backends) + 2 * len(others))]
     for r in rows:
-        c, m = r["cpu"], r["mjx"]
         rec = "-" if r["recorded_fitness"] is None else f"{r['recorded_fitness']:.1f}"
-        lines.append(
-            f"| {r['configuration']} | {rec} | {c['fitness']:.1f} | {c['speed_cm_s']:.1f} | {m['fitness']:.1f} | "
-            f"{m['speed_cm_s']:.1f} | {100 * r['fitness_change']:+.1f}% | {100 * r['speed_change']:+.1f}% |"
-        )
+        cells = [r["configuration"], str(r["genomes"]), rec]
+        cells += [f"{r[b]['fitness']:.1f} | {r[b]['speed_cm_s']:.1f}" for b in args.backends]
+        for b in others:
+            c = r[f"{b}_vs_{ref_name}"]
+            cells.append(f"{100 * c['median_rel_fitness_change']:.2f}%, {100 * c['median_rel_speed_change']:.2f}%")
+            cells.append("yes" if c["keeps"] else "no")
+        lines.append("| " + " | ".join(cells) + " |")
     (args.out / "backend_replay.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return doc

@@ -44,7 +44,7 @@ def load_best(path: str | Path) -> tuple[morphology.Morphology, dict, genome.Gen
 
 
 def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend: str = "cpu") -> dict:
-    """Fitness, speed (m/s) and validity of each genome under ``cfg`` on ``backend``."""
+    """Fitness, speed (m/s), CPG frequency (Hz) and validity of each genome under ``cfg`` on ``backend``."""
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     sim = runner.make_backend(backend, mjm, episode.make_episode(mjm, morph, cfg), sizes=runner._sizes(backend, mjm, cfg["physics"]))
     m = jax.device_get(sim.evaluate(genomes))
@@ -52,6 +52,7 @@ def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend:
     return {
         "fitness": np.asarray(m.fitness).tolist(),
         "speed": np.asarray(m.speed).tolist(),
+        "frequency": np.asarray(m.frequency).tolist(),
         "valid": np.asarray(m.valid).tolist(),
     }
 

@@ -99,7 +99,7 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworl
         mx = put_model(mjm, dev, impl)
         d0 = initial_data(mjm, mx, impl, nworld, sizes)
         com0 = np.asarray(d0.sensordata[ep.com_adr : ep.com_adr + 3])
-    qadr, dadr = jnp.asarray(ep.qadr), jnp.asarray(ep.dadr)
+    qadr, dadr = np.asarray(ep.qadr), np.asarray(ep.dadr)  # numpy: constants of any trace that uses the function
     warp = impl == "warp"
 
     def episode(genome: Genome):
@@ -139,7 +139,8 @@ class MjxBackend:
     inside a larger jitted program: ``traced``); ``record(genome)``; ``overflow`` after an
     evaluation: how many individuals lost contacts or constraint rows (warp only).
 
-    With more than one device the flattened population axis is sharded over a ``jax.sharding.Mesh``
+    With more than one device (mjx only: XLA does not partition Warp's calls, it replicates them, so
+    warp runs on the first device) the flattened population axis is sharded over a ``jax.sharding.Mesh``
     of them (``NamedSharding``, axis 'pop'), padded to a multiple of the device count; the metrics
     are gathered onto every device, so the reductions that follow do not depend on the layout.
     """
@@ -150,6 +151,8 @@ class MjxBackend:
         self.mjm, self.ep, self.impl, self.name = mjm, ep, impl, "mjx" if impl == "jax" else impl
         self.sizes = sizes if impl != "warp" else (sizes or warp_sizes(mjm))
         self.devices = list(devices or jax.local_devices())
+        if impl == "warp":  # XLA does not partition Warp's calls: sharded, every device would run the whole batch
+            self.devices = self.devices[:1]
         self.mesh = Mesh(np.array(self.devices), ("pop",)) if len(self.devices) > 1 else None
         self.evaluate_with_overflow = jax.jit(self._evaluate)
 

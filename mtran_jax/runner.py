@@ -96,8 +96,8 @@ def make_backend(name: str, mjm, ep, devices: int = 0, sizes=None):
     """The backend object (``backends.make``); ``devices``: how many local devices the mjx and warp
     backends shard the population over (0: all; every process's, in a multi-process run)."""
     if jax.process_count() > 1:
-        if name == "cpu":
-            raise MtranError("a multi-process run needs --backend mjx or warp (the cpu backend runs on one host)")
+        if name != "mjx":
+            raise MtranError(f"a multi-process run needs --backend mjx (the {name} backend runs on one device of one host)")
         return backends.make(name, mjm, ep, jax.devices(), sizes)
     local = jax.local_devices()
     return backends.make(name, mjm, ep, local[: devices or len(local)], sizes)

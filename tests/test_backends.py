@@ -1,0 +1,119 @@
+"""One episode behind every backend: the shared rules, cpu = single-episode simulation bitwise, warp
+(on the CPU) against mjx and cpu, warp's overflow detection, the backend choice."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mtran_jax import backends, episode, fidelity, genome, mjcf, runner, settings, simulate
+from mtran_jax.errors import MtranError
+from mtran_jax.rollout import MjxBackend, Sizes
+
+GAITS = {
+    "four_legged": "experiments/results/physics_study/genomes.json",
+    "thread": "experiments/results/physics_study_thread/genomes.json",
+}
+
+
+def test_a_pass_through_zero_is_one_crossing():
+    sign = jnp.float32(1.0)
+    counts = 0
+    for out in (0.5, 0.0, 0.0, -0.3, 0.0, -0.1, 0.2):  # + 0 0 - 0 - +: two crossings
+        sign, flip = episode.crossing(sign, jnp.float32(out))
+        counts += int(flip)
+    assert counts == 2
+    sign, flip = episode.crossing(jnp.float32(0.0), jnp.float32(-1.0))  # the first sign is no crossing
+    assert not bool(flip) and float(sign) == -1.0
+
+
+@pytest.mark.parametrize("name", sorted(GAITS))
+def test_cpu_backend_and_single_episode_simulation_are_bitwise_the_same(name):
+    """Committed evolved gaits, 15 s: same float64 physics, same controller, same rules."""
+    from pathlib import Path
+
+    morph, doc, g = fidelity.load_genomes(Path(__file__).parent.parent / GAITS[name], top=1)
+    cfg = settings.load(saved=doc.get("settings"))
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    ep = episode.make_episode(mjm, morph, cfg)
+    cpu = backends.make("cpu", mjm, ep)
+    batch = cpu.evaluate(g)
+    one, traj = cpu.record(jax.tree.map(lambda x: x[0], g))
+    cpu.close()
+    for k in batch._fields:
+        assert np.asarray(getattr(batch, k))[0].tobytes() == np.asarray(getattr(one, k)).tobytes(), k
+    assert bool(one.valid) and traj.angles.shape == (ep.n_ctrl, morph.num)
+
+
+def test_a_non_finite_controller_idles_the_individual_in_the_simulation_too(two_module):
+    morph, mjm, ep, cfg = two_module
+    pop = genome.population(jax.random.PRNGKey(0), 2, morph.num, cfg)
+    bad = pop._replace(init=pop.init.at[1, 0, 0].set(jnp.nan))
+    cpu = backends.make("cpu", mjm, ep)
+    m = cpu.evaluate(bad)
+    cpu.close()
+    one, traj = simulate.run(mjm, ep, jax.tree.map(lambda x: x[1], bad))
+    assert not bool(m.valid[1]) and not bool(one.valid)
+    np.testing.assert_array_equal(traj.com[-1], traj.com[2])  # every control step restarts from the start state
+
+
+@pytest.fixture(scope="module")
+def tiny_warp():
+    """two_module, 0.3 s (20 control steps), 8 random genomes, on the warp impl (CPU)."""
+    cfg = settings.override(settings.defaults(), {"episode.seconds": 0.3})
+    from mtran_jax import morphology
+
+    morph = morphology.load("two_module")
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    ep = episode.make_episode(mjm, morph, cfg)
+    pop = genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)
+    return mjm, ep, pop
+
+
+def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp):
+    mjm, ep, pop = tiny_warp
+    out = {}
+    for name in ("cpu", "mjx", "warp"):
+        b = backends.make(name, mjm, ep)
+        out[name] = jax.device_get(b.evaluate(pop))
+        b.close()
+    assert all(bool(np.all(m.valid)) for m in out.values())
+    c, j, w = (np.asarray(out[n].fitness) for n in ("cpu", "mjx", "warp"))
+    np.testing.assert_allclose(j, c, atol=1e-4)  # jax impl float32 against MuJoCo C float64
+    np.testing.assert_allclose(w, c, atol=0.1)  # warp's contact points differ slightly (measured: within 0.09)
+    np.testing.assert_allclose(np.asarray(out["warp"].loss), np.asarray(out["cpu"].loss), rtol=0.01)
+
+
+def test_warp_overflow_is_detected_and_reported(tiny_warp):
+    mjm, ep, pop = tiny_warp
+    _, n = MjxBackend(mjm, ep, impl="warp", sizes=Sizes(1, 4)).evaluate_with_overflow(pop)
+    assert int(n) == 8  # one contact per world: every individual lost contacts
+    _, n = MjxBackend(mjm, ep, impl="warp").evaluate_with_overflow(pop)
+    assert int(n) == 0  # the sizes from the structure suffice
+    line = runner._overflow_line(8, 3, Sizes(1, 4))
+    assert "physics.contacts" in line and "\n" not in line
+
+
+def test_warp_evolution_reports_overflow_and_resumes(tmp_path, tiny_warp):
+    cfg = settings.override(
+        settings.defaults(), {"episode.seconds": 0.3, "ga.population": 8, "ga.generations": 2, "physics.contacts": 1}
+    )
+    lines = []
+    res = runner.evolve("two_module", tmp_path / "r", cfg, backend="warp", outputs=False, log=lines.append)
+    assert res.warnings and any("raise physics.contacts" in s for s in lines)
+    assert all(h.get("overflow") == 8 for h in res.history[0])
+    more = runner.evolve(resume=tmp_path / "r", generations=3, outputs=False)
+    assert [h["generation"] for h in more.history[0]] == [1, 2, 3]
+    assert more.history[0][:2] == res.history[0]  # the checkpointed generations are kept as they were
+
+
+def test_backend_choice_and_determinism_policy():
+    assert backends.pick("auto", gpu=False) == "cpu"
+    assert backends.pick("auto", deterministic=True, gpu=True) == "mjx"
+    assert backends.pick("auto", gpu=True) == ("warp" if backends.warp_available() else "mjx")
+    assert backends.pick("mjx", deterministic=True) == "mjx"
+    with pytest.raises(MtranError, match="not bitwise repeatable"):
+        backends.pick("warp", deterministic=True)
+    with pytest.raises(MtranError, match="not one of"):
+        backends.pick("vortex")
+    assert "warp" in settings._CHOICES["run.backend"]
