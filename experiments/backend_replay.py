@@ -31,7 +31,9 @@ def replay(morph, cfg, g, backend: str) -> dict:
 def main(argv=None) -> dict:
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", nargs="+", type=Path, required=True, help="best.json or genomes.json files")
-    ap.add_argument("--backends", nargs="+", choices=backends.NAMES, default=["cpu", "mjx"], help="the first: reference")
+    ap.add_argument(
+        "--backends", nargs="+", choices=backends.NAMES, default=["cpu", "mjx"], help="the first: reference"
+    )
     ap.add_argument("--top", type=int, default=None, help="the first N genomes of a genomes.json")
     ap.add_argument("--settings", default=None, help="the settings file or preset the genomes evolved under")
     ap.add_argument("--seconds", type=float, default=15.0)

@@ -14,64 +14,34 @@ import json
 from pathlib import Path
 
 import jax.numpy as jnp
-import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, mjcf, morphology, runner, settings, simulate
+from mtran_jax import analysis, episode, identify, mjcf, morphology, runner, settings, simulate
 from mtran_jax.cli import Parser, script
 from mtran_jax.genome import Genome
 
-PAPER = {
-    "stand-alone": (0.55, None),
-    "Case I": (0.88, 0.0),
-    "Case II": (0.95, np.pi),
-    "Case III": (1.25, 2 * np.pi / 3),
-}
-
-
-def cases():
-    w3 = np.zeros((4, 4))
-    w3[1, 0] = w3[2, 1] = w3[0, 2] = -1
-    return [
-        ("stand-alone", "single", np.zeros((2, 2)), [0]),
-        ("Case I", "single", np.array([[0, 1], [1, 0]]), [0, 1]),
-        ("Case II", "single", np.array([[0, -1], [-1, 0]]), [0, 1]),
-        ("Case III", "two_module", w3, [0, 1, 2]),
-    ]
+PAPER = identify.PAPER
 
 
 def run(seconds: float, seed: int, set_=()):
     cfg = settings.override(settings.defaults(), [f"episode.seconds={seconds}", *set_])
     rows, trajs = [], {}
-    for label, config, W, used in cases():
+    for case in identify.cases():
+        label, config, W, used = case
         morph = morphology.load(config)
         mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
         ep = episode.make_episode(mjm, morph, cfg)
-        r = np.random.default_rng(seed)
-        n = morph.num
-        x0 = np.stack([r.uniform(-8, 8, n), r.uniform(0, 3, n), r.uniform(-8, 8, n), r.uniform(0, 3, n)], 1)
-        if label == "stand-alone":  # only CPG 0 drives its joint; the other joint is held still
-            x0[1] = [0.0, 0.0, 0.0, 0.0]
+        x0 = identify.initial_states(case, morph.num, seed)
         genome = Genome(jnp.asarray(W, jnp.int8), jnp.asarray(x0, jnp.float32))
         metrics, traj = simulate.run(mjm, ep, genome)
-        half = slice(len(traj.output) // 2, None)
-        out = traj.output[half]
-        freq = analysis.frequency(out[:, used[0]], ep.control_dt)
-        phases = (
-            [
-                analysis.phase_difference(out[:, used[k]], out[:, used[(k + 1) % len(used)]], ep.control_dt)
-                for k in range(len(used))
-            ]
-            if len(used) > 1
-            else []
-        )
+        freq, phases = identify.rhythm(traj.output, used, ep.control_dt)
         rows.append(
             {
                 "case": label,
                 "config": config,
                 "frequency_hz": freq,
                 "paper_frequency_hz": PAPER[label][0],
-                "phase_rad": phases[:1] if len(used) == 2 else phases,
+                "phase_rad": phases,
                 "paper_phase_rad": PAPER[label][1],
                 "speed_cm_s": analysis.speed_cm_s(traj.com, ep.seconds),
             }

@@ -21,6 +21,7 @@ import importlib.util
 from .errors import MtranError
 
 NAMES = ("cpu", "mjx", "warp")
+WARP_NOT_REPEATABLE = "--backend warp is not bitwise repeatable (Warp sums with atomics): drop --deterministic"
 CHOICES = ("auto", *NAMES)
 
 
@@ -34,9 +35,9 @@ def pick(name: str, deterministic: bool = False, gpu: bool | None = None) -> str
     if name not in CHOICES:
         raise MtranError(f"backend {name!r}: not one of {', '.join(CHOICES)}")
     if name == "warp" and deterministic:
-        raise MtranError("--backend warp is not bitwise repeatable (Warp sums with atomics): drop --deterministic, or use --backend mjx")
+        raise MtranError(WARP_NOT_REPEATABLE)
     if name == "warp" and not warp_available():
-        raise MtranError("--backend warp needs warp-lang: pip install -e \".[warp]\"")
+        raise MtranError('--backend warp needs warp-lang: pip install -e ".[warp]"')
     if name != "auto":
         return name
     if gpu is None:

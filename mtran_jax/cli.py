@@ -217,6 +217,7 @@ def cmd_evolve(args) -> int:
 
     if _intended_backend(args) == "cpu":
         evolve.cpu_only()
+    _determinism(args)
     if args.distributed or distributed.requested(args.coordinator):
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         args.quiet = args.quiet or not distributed.is_primary()
@@ -284,23 +285,16 @@ def _determinism(args) -> None:
     backend (unless MTRAN_DETERMINISTIC=0), off for warp (its kernels are not repeatable anyway)."""
     import os
 
-    from .backends import warp_available
+    from .backends import WARP_NOT_REPEATABLE, warp_available
 
-    if args.resume:  # the run's own backend
-        try:
-            args.backend = args.backend or json.loads((Path(args.resume) / "config.json").read_text()).get("backend")
-        except (OSError, ValueError):
-            pass
-    name = args.backend or "auto"
+    name = _intended_backend(args)
     if name == "warp" and args.deterministic:
-        raise MtranError("--backend warp is not bitwise repeatable (Warp sums with atomics): drop --deterministic, or use --backend mjx")
+        raise MtranError(WARP_NOT_REPEATABLE)
     warp = name == "warp" or (name == "auto" and not args.deterministic and warp_available() and _env.gpu_likely())
-    if args.deterministic:
+    if args.deterministic or (not warp and os.environ.get("MTRAN_DETERMINISTIC", "1") != "0"):
         _env.set_deterministic(True)
     elif warp:
         _env.set_deterministic(False)
-    elif os.environ.get("MTRAN_DETERMINISTIC", "1") != "0":
-        _env.set_deterministic(True)
 
 
 def cmd_bench(args) -> int:
@@ -359,7 +353,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR")
     p.add_argument("--paper", action="store_true", help="Table I in full: 150 x 150, 15 s")
     p.add_argument("--resume", metavar="RUN_DIR")
-    p.add_argument("--backend", choices=list(CHOICES), help="auto: warp on a GPU with warp-lang, else mjx on a GPU, else cpu")
+    p.add_argument(
+        "--backend", choices=list(CHOICES), help="auto: warp on a GPU with warp-lang, else mjx on a GPU, else cpu"
+    )
     p.add_argument(
         "--deterministic", action="store_true", help="bitwise repeatable: auto picks mjx (XLA deterministic ops) or cpu"
     )
@@ -393,8 +389,6 @@ def main(argv=None) -> int:
 
         cpu_only()
     try:
-        if args.cmd == "evolve":
-            _determinism(args)
         return args.func(args)
     except MtranError as e:
         print(f"mtran {args.cmd}: error: {e}", file=sys.stderr)

@@ -64,8 +64,10 @@ class CpuBackend:
     name = "cpu"
     traced = False  # evaluate runs on the host, outside jax.jit
 
-    def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, nthread: int | None = None):
-        self.mjm, self.ep = mjm, ep
+    def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, nthread: int | None = None, models=None):
+        """``models``: one MjModel per individual of every batch (same structure, other physical
+        parameters: a batch of parameter sets), else ``mjm`` for all."""
+        self.mjm, self.ep, self.models = mjm, ep, models
         self.nthread = nthread or usable_cores()
         self.datas = [mujoco.MjData(mjm) for _ in range(self.nthread)]
         self.pool = rollout.Rollout(nthread=self.nthread)
@@ -91,13 +93,15 @@ class CpuBackend:
 
         return simulate.run(self.mjm, self.ep, genome)
 
-    def evaluate(self, genomes: Genome, steps: int | None = None) -> Metrics:
-        """Metrics of a batch; ``steps`` limits the control steps (warm-up only)."""
+    def evaluate(self, genomes: Genome, steps: int | None = None, outputs: bool = False) -> Metrics:
+        """Metrics of a batch; ``steps`` limits the control steps (warm-up only); with ``outputs``,
+        (Metrics, the CPG outputs of every control step (batch, T, num))."""
         with jax.default_device(self.cpu):  # the CPG steps stay beside the CPU physics
-            return self._evaluate(genomes, ep_steps=steps)
+            return self._evaluate(genomes, ep_steps=steps, outputs=outputs)
 
-    def _evaluate(self, genomes: Genome, ep_steps: int | None = None) -> Metrics:
-        ep, m, h = self.ep, self.mjm, self.host
+    def _evaluate(self, genomes: Genome, ep_steps: int | None = None, outputs: bool = False) -> Metrics:
+        ep, h = self.ep, self.host
+        m = self.mjm if self.models is None else list(self.models)
         lead = genomes.weights.shape[:-2]
         g = jax.tree.map(lambda x: jnp.asarray(x).reshape((-1,) + x.shape[len(lead) :]), genomes)
         g = jax.device_put(g, self.cpu)
@@ -109,13 +113,16 @@ class CpuBackend:
         loss = np.zeros(n)
         valid = np.ones(n, bool)
         out_state = np.empty((n, ep.n_sub, state.shape[1]))
-        out_sens = np.empty((n, ep.n_sub, m.nsensordata))
+        out_sens = np.empty((n, ep.n_sub, self.mjm.nsensordata))
+        record = np.zeros((n, ep.n_ctrl, ep.num), np.float32) if outputs else None
         qadr = self.qpos_sl.start + ep.qadr
         dadr = self.qvel_sl.start + ep.dadr
         for t in range(ep.n_ctrl if ep_steps is None else ep_steps):
             carry, ctrl = h.control(g, carry, state[:, qadr].astype(np.float32), t)
             valid &= np.asarray(carry.valid)
             control = np.repeat(np.asarray(ctrl, np.float64)[:, None, :], ep.n_sub, axis=1)
+            if outputs:
+                record[:, t] = control[:, 0]
             self.pool.rollout(m, self.datas, state, control, nstep=ep.n_sub, state=out_state, sensordata=out_sens)
             for k in range(ep.n_sub):  # the loss, step by step in the order simulate.run adds it
                 omega = state[:, dadr] if k == 0 else out_state[:, k - 1, dadr]
@@ -128,4 +135,5 @@ class CpuBackend:
             carry = carry._replace(valid=jnp.asarray(valid))
         carry = carry._replace(loss=jnp.asarray(loss, jnp.float32), valid=jnp.asarray(valid))
         metrics = h.finish(jnp.asarray(path, jnp.float32), carry)
-        return jax.tree.map(lambda x: np.asarray(x).reshape(lead + x.shape[1:]), metrics)
+        metrics = jax.tree.map(lambda x: np.asarray(x).reshape(lead + x.shape[1:]), metrics)
+        return (metrics, record.reshape(lead + record.shape[1:])) if outputs else metrics

@@ -9,8 +9,9 @@ single-episode simulation follow these rules, so they simulate the same episode:
 - loss: each physics step adds sum |actuator force * joint velocity| * dt, the force read from the
   ``actuatorfrc`` sensors (the motor law is written once, in the MJCF), the velocity that of the
   step's start (``power``);
-- validity (``control``, ``check``): finite CPG and body state, COM under the height limit, root under the speed limit; an
-  individual that fails once stays invalid, idles at the start state and scores ``fitness.WORST``;
+- validity (``control``, ``check``): finite CPG and body state, COM under the height limit, root
+  under the speed limit; an individual that fails once stays invalid, idles at the start state and
+  scores ``fitness.WORST``;
 - metrics (``finish``): eq. (7) over the COM path and the CPG output's zero crossings.
 """
 

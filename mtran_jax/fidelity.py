@@ -46,7 +46,9 @@ def load_best(path: str | Path) -> tuple[morphology.Morphology, dict, genome.Gen
 def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend: str = "cpu") -> dict:
     """Fitness, speed (m/s), CPG frequency (Hz) and validity of each genome under ``cfg`` on ``backend``."""
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
-    sim = runner.make_backend(backend, mjm, episode.make_episode(mjm, morph, cfg), sizes=runner._sizes(backend, mjm, cfg["physics"]))
+    sim = runner.make_backend(
+        backend, mjm, episode.make_episode(mjm, morph, cfg), sizes=runner._sizes(backend, mjm, cfg["physics"])
+    )
     m = jax.device_get(sim.evaluate(genomes))
     sim.close()
     return {

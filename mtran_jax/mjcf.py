@@ -152,7 +152,8 @@ class _Writer:
         self.lines.append(
             f'{indent}<joint name="{jn}" type="hinge" pos="{_fmt(pos)}" axis="{_fmt(axis)}" '
             f'ref="{lat:.9g}" range="{-math.pi / 2:.9g} {math.pi / 2:.9g}" limited="true" '
-            f'armature="{self.mot["armature"]:.6g}" damping="{self.mot["damping"]:.6g}"/>'
+            f'armature="{self.mot["armature"]:.6g}" damping="{self.mot["damping"]:.6g}" '
+            f'frictionloss="{self.mot["frictionloss"]:.6g}"/>'
         )
 
     def block_geoms(self, node: int, indent: str) -> None:
@@ -281,7 +282,8 @@ def build_xml(
         equality.append(f'    <weld name="loop_{w.name(a)}_{w.name(p)}" body1="{w.name(a)}" body2="{w.name(p)}"/>')
         excludes.append(f'    <exclude body1="{w.name(a)}" body2="{w.name(p)}"/>')
     sensors = [f'    <subtreecom name="com" body="{w.name(root)}"/>']
-    sensors += [f'    <actuatorfrc name="{jn}_force" actuator="{jn}"/>' for jn in morph.joint_names()]  # the loss's torque
+    # the motor torque the loss integrates (the motor law is written once: the actuator above)
+    sensors += [f'    <actuatorfrc name="{jn}_force" actuator="{jn}"/>' for jn in morph.joint_names()]
     for s in w.sites if connection_sensors else []:
         sensors += [f'    <force name="{s}_force" site="{s}"/>', f'    <torque name="{s}_torque" site="{s}"/>']
     verts = _d_shape(w.h)

@@ -26,7 +26,9 @@ from . import episode as E
 
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints when optional warp is absent
     from mujoco import mjx
-if "warp" in sys.modules:  # Warp's start banner and per-module load lines: warnings only (the progress line stays readable)
+if (
+    "warp" in sys.modules
+):  # Warp's start banner and per-module load lines: warnings only (the progress line stays readable)
     sys.modules["warp"].config.log_level = sys.modules["warp"].LOG_WARNING
     sys.modules["warp"].config.quiet = True
 from .fitness import Metrics
@@ -63,7 +65,12 @@ def warp_sizes(mjm: mujoco.MjModel, contacts: int = 0, rows: int = 0) -> Sizes:
     ngeom = int(np.sum((mjm.geom_contype != 0) | (mjm.geom_conaffinity != 0)))
     contacts = contacts or 4 * ngeom
     condim = int(mjm.geom_condim.max()) if mjm.ngeom else 3
-    auto = contacts * max(1, 2 * (condim - 1)) + 6 * mjm.neq + int(mjm.jnt_limited.sum()) + int(np.sum(mjm.dof_frictionloss > 0))
+    auto = (
+        contacts * max(1, 2 * (condim - 1))
+        + 6 * mjm.neq
+        + int(mjm.jnt_limited.sum())
+        + int(np.sum(mjm.dof_frictionloss > 0))
+    )
     return Sizes(contacts, rows or auto)
 
 

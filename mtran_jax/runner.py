@@ -97,7 +97,9 @@ def make_backend(name: str, mjm, ep, devices: int = 0, sizes=None):
     backends shard the population over (0: all; every process's, in a multi-process run)."""
     if jax.process_count() > 1:
         if name != "mjx":
-            raise MtranError(f"a multi-process run needs --backend mjx (the {name} backend runs on one device of one host)")
+            raise MtranError(
+                f"a multi-process run needs --backend mjx (the {name} backend runs on one device of one host)"
+            )
         return backends.make(name, mjm, ep, jax.devices(), sizes)
     local = jax.local_devices()
     return backends.make(name, mjm, ep, local[: devices or len(local)], sizes)

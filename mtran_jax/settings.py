@@ -157,6 +157,9 @@ def validate(tree: Settings) -> None:
         (tree["episode"]["control_dt"] > 0, "episode.control_dt", "must be positive"),
         (tree["cpg"]["tau"] > 0 and tree["cpg"]["tau_prime"] > 0, "cpg.tau", "must be positive"),
         (tree["motor"]["no_load_speed"] > 0, "motor.no_load_speed", "must be positive"),
+        (tree["motor"]["armature"] >= 0, "motor.armature", "must not be negative"),
+        (tree["motor"]["damping"] >= 0, "motor.damping", "must not be negative"),
+        (tree["motor"]["frictionloss"] >= 0, "motor.frictionloss", "must not be negative"),
         (tree["physics"]["iterations"] >= 1, "physics.iterations", "must be at least 1"),
         (tree["physics"]["unroll"] >= 1, "physics.unroll", "must be at least 1"),
         (tree["physics"]["contacts"] >= 0, "physics.contacts", "must not be negative (0: from the structure)"),
@@ -165,7 +168,12 @@ def validate(tree: Settings) -> None:
         (tree["run"]["checkpoint_every"] >= 1, "run.checkpoint_every", "must be at least 1"),
         (tree["run"]["devices"] >= 0, "run.devices", "must not be negative (0: all local devices)"),
         (tree["island"]["interval"] >= 0, "island.interval", "must not be negative (0: no migration)"),
-        (0 <= tree["island"]["migrants"] < survivors(tree), "island.migrants", "must be under the survivors"),
+        (tree["island"]["migrants"] >= 0, "island.migrants", "must not be negative"),
+        (  # migration on: the migrants replace the last children, so they must be fewer than the survivors
+            tree["island"]["interval"] == 0 or tree["island"]["migrants"] < survivors(tree),
+            "island.migrants",
+            f"must be under the survivors ({survivors(tree)}) when island.interval > 0",
+        ),
     ]
     for ok, key, why in checks:
         if not ok:

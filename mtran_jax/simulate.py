@@ -99,7 +99,9 @@ def run(
         rec["output"][t] = out
         d.qacc_warmstart[:] = 0.0  # each control step starts the solver cold, as on every backend
         for _ in range(ep.n_sub):
-            d.ctrl[:] = out if playback is None else law(playback[min(t, len(playback) - 1)], d.qpos[ep.qadr], d.qvel[ep.dadr])
+            d.ctrl[:] = (
+                out if playback is None else law(playback[min(t, len(playback) - 1)], d.qpos[ep.qadr], d.qvel[ep.dadr])
+            )
             if push is not None:
                 push(d.time, d)
             omega = d.qvel[ep.dadr].copy()

@@ -26,6 +26,9 @@ BAD = [
     (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
     (["evolve", "two_module", "--time-limit", "-5"], "--time-limit"),
     (["evolve", "two_module", "--settings", "calibratd"], "shipped presets: calibrated"),
+    (["evolve", "two_module", "--backend", "warp", "--deterministic"], "not bitwise repeatable"),
+    (["evolve", "two_module", "--set", "run.backend=warp", "--deterministic"], "not bitwise repeatable"),
+    (["evolve", "two_module", "--backend", "vortex"], "invalid choice: 'vortex'"),
     (["bench", "--no-mjx", "--set", "physics.rot=centre"], "unknown setting 'physics.rot'"),
     (["bench", "--no-mjx", "--set", "physics.root=top"], "physics.root"),
     (
@@ -151,6 +154,17 @@ def test_gpu_runs_are_deterministic_unless_turned_off(value, expected):
     assert ("--xla_gpu_deterministic_ops=true" in out) is expected
 
 
+def test_the_deterministic_flag_is_set_before_jax_starts_and_recorded(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "MTRAN_DETERMINISTIC")}
+    env["MTRAN_DETERMINISTIC"] = "0"
+    run = f"evolve two_module --deterministic --population 4 --generations 1 --seconds 0.15 --out {tmp_path} --quiet"
+    code = f"import os; from mtran_jax import cli; cli.main({run.split()!r}); print(os.environ['XLA_FLAGS'])"
+    p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0 and "xla_gpu_deterministic_ops=true" in p.stdout, p.stderr[-500:]
+    doc = json.loads((tmp_path / "config.json").read_text())
+    assert doc["deterministic"] is True and doc["backend"] == "cpu"
+
+
 def test_a_cpu_run_keeps_jax_off_the_gpu(tmp_path):
     # JAX's GPU client takes 75% of the card at start-up: a cpu-backend run must not start it
     (tmp_path / "config.json").write_text(json.dumps({"backend": "cpu"}))
@@ -171,3 +185,11 @@ def test_a_cpu_run_keeps_jax_off_the_gpu(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert out.stdout.strip().splitlines()[-1] == "cpu"  # the MuJoCo C commands too
+
+
+def test_the_documented_minimum_population_runs_without_islands():
+    from mtran_jax import settings
+
+    assert settings.override(settings.defaults(), {"ga.population": 4})["ga"]["population"] == 4
+    with pytest.raises(Exception, match=r"island.migrants: must be under the survivors \(2\) when island.interval"):
+        settings.override(settings.defaults(), {"ga.population": 4, "island.interval": 5})
