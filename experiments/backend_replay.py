@@ -55,9 +55,10 @@ def main(argv=None) -> dict:
         }
         for b in args.backends:
             row[b] = {k: v for k, v in runs[b].items() if k != "raw"}
-        for b in others:
-            cmp = fidelity.compare(runs[ref_name]["raw"], runs[b]["raw"])
-            row[f"{b}_vs_{ref_name}"] = cmp
+        for i, a in enumerate(args.backends):  # every pair: the later against the earlier
+            for b in args.backends[i + 1 :]:
+                row[f"{b}_vs_{a}"] = fidelity.compare(runs[a]["raw"], runs[b]["raw"])
+            row[a]["per_genome"] = {k: runs[a]["raw"][k] for k in ("fitness", "speed")}
         if others:  # signed change of the medians, the first other backend against the reference
             b, r = runs[others[0]], runs[ref_name]
             row["fitness_change"] = (b["fitness"] - r["fitness"]) / abs(r["fitness"])
@@ -68,14 +69,15 @@ def main(argv=None) -> dict:
     doc = {"settings": args.settings, "seconds": args.seconds, "backends": args.backends, "rows": rows}
     (args.out / "backend_replay.json").write_text(json.dumps(doc, indent=1))
     head = "| config | genomes | recorded | " + " | ".join(f"{b}: fitness | cm/s" for b in args.backends)
-    head += "".join(f" | {b} vs {ref_name}: fitness, speed (median per-genome change) | keeps" for b in others) + " |"
-    lines = [head, "|" + "---|" * (3 + 2 * len(args.backends) + 2 * len(others))]
+    pairs = [(a, b) for i, a in enumerate(args.backends) for b in args.backends[i + 1 :]]
+    head += "".join(f" | {b} vs {a}: fitness, speed (median per-genome change) | keeps" for a, b in pairs) + " |"
+    lines = [head, "|" + "---|" * (3 + 2 * len(args.backends) + 2 * len(pairs))]
     for r in rows:
         rec = "-" if r["recorded_fitness"] is None else f"{r['recorded_fitness']:.1f}"
         cells = [r["configuration"], str(r["genomes"]), rec]
         cells += [f"{r[b]['fitness']:.1f} | {r[b]['speed_cm_s']:.1f}" for b in args.backends]
-        for b in others:
-            c = r[f"{b}_vs_{ref_name}"]
+        for a, b in pairs:
+            c = r[f"{b}_vs_{a}"]
             cells.append(f"{100 * c['median_rel_fitness_change']:.2f}%, {100 * c['median_rel_speed_change']:.2f}%")
             cells.append("yes" if c["keeps"] else "no")
         lines.append("| " + " | ".join(cells) + " |")

@@ -73,6 +73,8 @@ def _settings(args, base=None):
 
 
 def _seeds(text: str) -> list[int]:
+    if not text.strip():
+        raise MtranError("--seeds '': expected a list like 0-9 or 1,3,5")
     out = []
     try:
         for part in text.split(","):
@@ -261,7 +263,7 @@ def cmd_evolve(args) -> int:
 
         load(config)  # a bad configuration fails before anything is written
         out = args.out or f"runs/{Path(str(config)).stem}"
-        seeds = _seeds(args.seeds) if args.seeds else None
+        seeds = _seeds(args.seeds) if args.seeds is not None else None
         backend = evolve.pick_backend(args.backend or cfg["run"]["backend"], args.deterministic)
         res = evolve.evolve(
             config,

@@ -13,15 +13,59 @@ class ConfigurationError(MtranError):
     """An impossible or malformed module configuration."""
 
 
-def read_json(path: str | Path):
-    """The decoded JSON file at ``path``; a missing, unreadable or malformed one is an MtranError naming it."""
+MAX_BYTES = 16 * 2**20  # a configuration, settings or genome file is far smaller
+MAX_DEPTH = 64  # nesting of JSON arrays and objects
+
+
+def decode_json(text_or_bytes, source: str, error=None):
+    """JSON from bytes or text: UTF-8 only, at most ``MAX_BYTES`` and ``MAX_DEPTH`` deep, no NaN or
+    Infinity, no integer of thousands of digits; anything else is ``error`` (default MtranError)
+    with one line naming ``source``."""
+    error = error or MtranError
+    data = text_or_bytes
+    if len(data) > MAX_BYTES:
+        raise error(f"{source}: larger than {MAX_BYTES // 2**20} MiB")
+    if isinstance(data, bytes):
+        try:
+            data = data.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise error(f"{source}: not UTF-8 text (byte {e.start})") from None
+    depth = nest = 0
+    for ch in data:  # bounded nesting before the recursive parser sees it (strings may hold brackets: an over-count)
+        if ch in "[{":
+            nest += 1
+            depth = max(depth, nest)
+        elif ch in "]}":
+            nest -= 1
+    if depth > MAX_DEPTH:
+        raise error(f"{source}: nested deeper than {MAX_DEPTH} levels")
+
+    def constant(name):
+        raise ValueError(f"{name} is not a JSON number")
+
     try:
-        text = Path(path).read_text()
-    except OSError as e:
-        raise MtranError(f"{path}: cannot read ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise MtranError(f"{path}: not a text file") from None
-    try:
-        return json.loads(text)
+        return json.loads(data, parse_constant=constant)
     except json.JSONDecodeError as e:
-        raise MtranError(f"{path}: not JSON ({e.msg} at line {e.lineno})") from None
+        raise error(f"{source}: not JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
+    except (ValueError, RecursionError) as e:  # NaN / Infinity, an integer past Python's digit limit
+        raise error(f"{source}: not JSON ({str(e).splitlines()[0][:120]})") from None
+
+
+def read_bytes(path: str | Path, error=None) -> bytes:
+    """The bytes of the file at ``path``; a missing, unreadable, over-long-named one or a folder is
+    ``error`` (default MtranError) naming it."""
+    error = error or MtranError
+    if str(path) == "":
+        raise error("an empty file name")
+    try:
+        if Path(path).is_dir():
+            raise error(f"{path}: a folder, not a file")
+        with open(path, "rb") as f:
+            return f.read(MAX_BYTES + 1)
+    except OSError as e:
+        raise error(f"{str(path)[:200]}: cannot read ({e.strerror})") from None
+
+
+def read_json(path: str | Path, error=None):
+    """The decoded JSON file at ``path`` through ``read_bytes`` and ``decode_json``."""
+    return decode_json(read_bytes(path, error), str(path)[:200], error)

@@ -17,14 +17,13 @@ CPG index = 2*module + joint, joint 0 being the active block's.
 from __future__ import annotations
 
 import dataclasses
-import json
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import ConfigurationError
+from .errors import ConfigurationError, decode_json, read_json
 
 _TOP_KEYS = {"name", "description", "modules", "connections", "notes", "mirror"}
 _MODULE_KEYS = {"name", "active", "passive", "axis", "lattice_angles", "posture"}
@@ -254,8 +253,13 @@ def parse(data: Any, source: str = "configuration") -> Morphology:
         raise _err(source, f"unknown key {sorted(unknown)[0]!r} (known: {', '.join(sorted(_TOP_KEYS))})")
     if "modules" not in data:
         raise _err(source, "missing field 'modules'")
-    if not isinstance(data["modules"], list) or not data["modules"]:
+    if not isinstance(data["modules"], list):
+        raise _err(source, f"'modules' must be a list of modules, got {type(data['modules']).__name__}")
+    if not data["modules"]:
         raise _err(source, "empty structure: 'modules' must list at least one module")
+    for key in ("name", "description"):
+        if key in data and not isinstance(data[key], str):
+            raise _err(source, f"'{key}' must be text, got {type(data[key]).__name__}")
     modules = tuple(_parse_module(i, d) for i, d in enumerate(data["modules"]))
     names: dict[str, int] = {}
     cells: dict[tuple, str] = {}
@@ -277,8 +281,8 @@ def parse(data: Any, source: str = "configuration") -> Morphology:
             if not isinstance(c, dict) or set(c) != {"active", "passive"}:
                 raise _err(where, f"expected {{'active': module, 'passive': module}}, got {c!r}")
             for key in ("active", "passive"):
-                if c[key] not in names:
-                    raise _err(where, f"unknown module {c[key]!r}")
+                if not isinstance(c[key], str) or c[key] not in names:
+                    raise _err(where, f"unknown module {str(c[key])[:40]!r} (a module's name)")
             conn = Connection(names[c["active"]], names[c["passive"]])
             _check_connection(modules, conn, where)
             conns.append(conn)
@@ -290,11 +294,13 @@ def parse(data: Any, source: str = "configuration") -> Morphology:
         lost = [modules[i].name for i in range(len(modules)) if i not in reached]
         raise _err(source, f"structure falls apart: {', '.join(lost[:4])} not connected to {modules[0].name}")
     mirror = []
+    if not isinstance(data.get("mirror", []), list):
+        raise _err(source, f"'mirror' must be a list of CPG index pairs, got {type(data['mirror']).__name__}")
     for k, pair in enumerate(data.get("mirror", [])):
         if (
             not isinstance(pair, list)
             or len(pair) != 2
-            or not all(isinstance(x, int) and 0 <= x < 2 * len(modules) for x in pair)
+            or not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 2 * len(modules) for x in pair)
         ):
             raise _err(f"mirror {k}", f"expected two CPG indices in [0, {2 * len(modules)}), got {pair!r}")
         mirror.append(tuple(pair))
@@ -319,21 +325,19 @@ def load(config: str | Path) -> Morphology:
 
 
 def read(config: str | Path) -> dict:
-    """The decoded JSON of a preset (by name) or a configuration file (by path)."""
-    text, source = None, str(config)
+    """The decoded JSON of a preset (by name) or a configuration file (by path), through the one reader
+    (``errors.read_json``: UTF-8, size and depth limits)."""
     if isinstance(config, str) and config in preset_names():
         text = resources.files("mtran_jax").joinpath("presets", f"{config}.json").read_text()
-    else:
-        path = Path(config)
-        if not path.exists():
-            raise ConfigurationError(
-                f"{config}: no such file and no preset of that name (presets: {', '.join(preset_names())})"
-            )
-        try:
-            text = path.read_text()
-        except OSError as e:
-            raise ConfigurationError(f"{config}: cannot read ({e.strerror})") from None
+        return decode_json(text, config, ConfigurationError)
+    path = Path(config)
     try:
-        return json.loads(text)
-    except json.JSONDecodeError as e:
-        raise ConfigurationError(f"{source}: malformed JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+        exists = str(config) != "" and (path.exists() or path.is_symlink())
+    except OSError:  # a name longer than the file system allows
+        exists = False
+    if not exists:
+        name = str(config)[:200] or "''"
+        raise ConfigurationError(
+            f"{name}: no such file and no preset of that name (presets: {', '.join(preset_names())})"
+        )
+    return read_json(path, ConfigurationError)

@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import copy
 import json
+import math
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from .backends import CHOICES
-from .errors import MtranError
+from .errors import MtranError, decode_json, read_json
 
 Settings = dict[str, dict[str, Any]]
 
@@ -53,15 +54,22 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
         except (TypeError, ValueError):
             out = None
         if out is None or isinstance(value, bool):
-            raise MtranError(f"setting {key}: expected an integer, got {value!r}")
+            raise MtranError(f"setting {key}: expected an integer, got {str(value)[:40]!r}")
+        if not -(2**31) <= out < 2**31:  # JAX's int32
+            raise MtranError(f"setting {key}: {str(out)[:40]} is out of range (|value| < 2^31)")
         return out
     if isinstance(default, float):
         try:
             if isinstance(value, bool):
                 raise ValueError
-            return float(value)
-        except (TypeError, ValueError):
-            raise MtranError(f"setting {key}: expected a number, got {value!r}") from None
+            out = float(value)
+        except (TypeError, ValueError, OverflowError):
+            raise MtranError(f"setting {key}: expected a number, got {str(value)[:40]!r}") from None
+        if not math.isfinite(out):
+            raise MtranError(f"setting {key}: must be a finite number, got {value!r}")
+        return out
+    if not isinstance(value, str | int | float):
+        raise MtranError(f"setting {key}: expected a word, got {type(value).__name__}")
     value = str(value)
     if key in _CHOICES and value not in _CHOICES[key]:
         raise MtranError(f"setting {key}: {value!r} is not one of {', '.join(_CHOICES[key])}")
@@ -114,15 +122,21 @@ def from_file(path: str | Path, base: Settings | None = None) -> Settings:
     ``_`` are comments.
     """
     try:
-        if not Path(path).exists() and str(path) in presets():
-            text = resources.files("mtran_jax").joinpath("settings_presets", f"{path}.json").read_text()
-        else:
-            text = Path(path).read_text()
-        data = json.loads(text)
-    except FileNotFoundError:
-        raise MtranError(f"settings file {path}: not found (shipped presets: {', '.join(presets())})") from None
-    except json.JSONDecodeError as e:
-        raise MtranError(f"settings file {path}: invalid JSON at line {e.lineno}: {e.msg}") from None
+        shipped = not Path(path).exists() and str(path) in presets()
+    except OSError:
+        shipped = False
+    if shipped:
+        text = resources.files("mtran_jax").joinpath("settings_presets", f"{path}.json").read_text()
+        data = decode_json(text, f"settings preset {path}")
+    else:
+        try:
+            missing = str(path) == "" or not Path(path).exists()
+        except OSError:
+            missing = True
+        if missing:
+            name = str(path)[:200] or "''"
+            raise MtranError(f"settings file {name}: not found (shipped presets: {', '.join(presets())})")
+        data = read_json(path)
     if isinstance(data, dict):
         data = {k: v for k, v in data.items() if not k.startswith("_")}
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
@@ -158,6 +172,27 @@ def validate(tree: Settings) -> None:
         (tree["cpg"]["tau"] > 0 and tree["cpg"]["tau_prime"] > 0, "cpg.tau", "must be positive"),
         (tree["motor"]["no_load_speed"] > 0, "motor.no_load_speed", "must be positive"),
         (tree["motor"]["armature"] >= 0, "motor.armature", "must not be negative"),
+        (tree["motor"]["stall_torque"] > 0, "motor.stall_torque", "must be positive"),
+        (tree["motor"]["ctrl_limit"] > 0, "motor.ctrl_limit", "must be positive"),
+        (tree["motor"]["servo_kp"] >= 0 and tree["motor"]["servo_kd"] >= 0, "motor.servo_kp", "must not be negative"),
+        (tree["module"]["pitch"] > 0, "module.pitch", "must be positive"),
+        (0 <= tree["module"]["shrink"] < tree["module"]["pitch"] / 4, "module.shrink", "must be in [0, pitch / 4)"),
+        (
+            min(tree["module"][k] for k in ("mass_active", "mass_passive", "mass_link")) > 0,
+            "module.mass_active",
+            "every module mass must be positive",
+        ),
+        (tree["physics"]["friction"] >= 0, "physics.friction", "must not be negative"),
+        (tree["physics"]["ls_iterations"] >= 1, "physics.ls_iterations", "must be at least 1"),
+        (tree["episode"]["com_height_limit"] > 0, "episode.com_height_limit", "must be positive"),
+        (tree["episode"]["speed_limit"] > 0, "episode.speed_limit", "must be positive"),
+        (tree["run"]["keep_checkpoints"] >= 1, "run.keep_checkpoints", "must be at least 1 (a run resumes from one)"),
+        (
+            tree["es"]["sigma"] > 0 and tree["es"]["learning_rate"] > 0,
+            "es.sigma",
+            "and es.learning_rate must be positive",
+        ),
+        (tree["undx"]["alpha"] >= 0 and tree["undx"]["beta"] >= 0, "undx.alpha", "and undx.beta must not be negative"),
         (tree["motor"]["damping"] >= 0, "motor.damping", "must not be negative"),
         (tree["motor"]["frictionloss"] >= 0, "motor.frictionloss", "must not be negative"),
         (tree["physics"]["iterations"] >= 1, "physics.iterations", "must be at least 1"),
@@ -182,7 +217,18 @@ def validate(tree: Settings) -> None:
         raise MtranError(
             f"setting ga.population: {ga['population']} leaves no place for children with ga.s_rate={ga['s_rate']}"
         )
+    if tree["physics"]["timestep"] > tree["episode"]["control_dt"]:
+        raise MtranError(
+            "setting physics.timestep: must be at most episode.control_dt (one physics step per control step)"
+        )
+    if control_steps(tree) < 1:
+        raise MtranError(
+            f"setting episode.seconds: {tree['episode']['seconds']} s is under one control step "
+            f"(episode.control_dt = {tree['episode']['control_dt']} s)"
+        )
     steps = tree["episode"]["control_dt"] / tree["physics"]["timestep"]
+    if steps > 1000:
+        raise MtranError(f"setting physics.timestep: {steps:.3g} physics steps per control step (at most 1000)")
     if abs(steps - round(steps)) > 1e-6:
         raise MtranError(
             "setting physics.timestep: must divide episode.control_dt "

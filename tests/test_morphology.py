@@ -128,7 +128,7 @@ def test_invalid_configurations_are_refused_with_their_reason(label, data, messa
 def test_malformed_json_names_line(tmp_path):
     p = tmp_path / "bad.json"
     p.write_text('{"modules": [\n  {"active": [0,0,0],}\n]}')
-    with pytest.raises(ConfigurationError, match="malformed JSON at line 2"):
+    with pytest.raises(ConfigurationError, match="not JSON .* at line 2"):
         morphology.load(str(p))
 
 

@@ -1,0 +1,109 @@
+"""Hostile input: every reader and setting ends bad input with one line (an MtranError naming the file,
+key or range), never another exception; classes of the hostile-input issue, cases of our own."""
+
+import json
+
+import pytest
+from hypothesis import given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as st
+
+from mtran_jax import morphology, settings
+from mtran_jax.errors import MtranError
+
+pytestmark = pytest.mark.hostile
+
+FILES = {
+    "latin-1": '{"name": "caf\xe9"}'.encode("latin-1"),
+    "utf-16": json.dumps({"name": "x"}).encode("utf-16"),
+    "binary": bytes(range(256)),
+    "deep": b"[" * 100_000 + b"]" * 100_000,
+    "huge int": b'{"name": ' + b"9" * 50_000 + b"}",
+    "NaN": b'{"cpg": {"tau": NaN}}',
+    "Infinity": b'{"cpg": {"tau": -Infinity}}',
+    "empty": b"",
+}
+
+
+@pytest.mark.parametrize("kind", sorted(FILES))
+@pytest.mark.parametrize("reader", ["configuration", "settings"])
+def test_a_bad_file_is_one_line(tmp_path, kind, reader):
+    p = tmp_path / "bad.json"
+    p.write_bytes(FILES[kind])
+    with pytest.raises(MtranError) as e:
+        morphology.load(str(p)) if reader == "configuration" else settings.from_file(p)
+    assert "\n" not in str(e.value) and "bad.json" in str(e.value)
+
+
+@pytest.mark.parametrize("name", ["", "x" * 5000, "/"])
+def test_bad_file_names_are_one_line(tmp_path, name):
+    for load in (morphology.load, settings.from_file):
+        with pytest.raises(MtranError) as e:
+            load(name if name != "/" else str(tmp_path))
+        assert "\n" not in str(e.value) and len(str(e.value)) < 400
+
+
+@pytest.mark.parametrize(
+    "pair",
+    [
+        "episode.seconds=inf",
+        "episode.seconds=1e-6",
+        "episode.control_dt=1e9",
+        "physics.timestep=1e-300",
+        "motor.stall_torque=nan",
+        "cpg.tau=inf",
+        "physics.friction=-1",
+        "module.pitch=0",
+        "module.shrink=0.1",
+        "module.mass_link=-0.1",
+        "run.seed=" + "9" * 25,
+        "run.keep_checkpoints=0",
+        "run.keep_checkpoints=-1",
+        "ga.population=" + "1" * 40,
+    ],
+)
+def test_settings_out_of_range_are_refused_by_key(pair):
+    with pytest.raises(MtranError, match=pair.split("=")[0].split(".")[0]):
+        settings.override(settings.defaults(), [pair])
+
+
+JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False) | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=8), inner, max_size=4),
+    max_leaves=20,
+)
+KEYS = [f"{ns}.{k}" for ns, d in settings.defaults().items() for k in d]
+
+
+@hsettings(max_examples=150, deadline=None)
+@given(doc=JSON)
+def test_random_json_is_a_structure_or_one_line(doc):
+    try:
+        morphology.parse(doc, "random")
+    except MtranError as e:
+        assert "\n" not in str(e)
+
+
+@hsettings(max_examples=300, deadline=None)
+@given(key=st.sampled_from(KEYS), value=JSON)
+def test_random_settings_are_valid_or_one_line(key, value):
+    try:
+        settings.override(settings.defaults(), {key: value})
+    except MtranError as e:
+        assert "\n" not in str(e)
+
+
+@pytest.mark.parametrize(
+    "change,message",
+    [
+        ({"connections": [{"active": ["m1"], "passive": "m0"}]}, "unknown module"),
+        ({"mirror": 5}, "'mirror' must be a list"),
+        ({"mirror": [[True, False]]}, "mirror 0"),
+        ({"modules": {"m0": {}}}, "'modules' must be a list"),
+        ({"name": ["a"]}, "'name' must be text"),
+    ],
+)
+def test_wrong_types_in_a_configuration_are_named(change, message):
+    doc = morphology.read("two_module") | change
+    with pytest.raises(MtranError, match=message):
+        morphology.parse(doc, "hostile")
