@@ -5,7 +5,7 @@ speed per backend and the median per-genome change against the reference (``fide
 backend that moves either by more than 5% does not keep the gaits).
 
   python experiments/backend_replay.py --best A/best.json [B/best.json ...] --settings calibrated --out DIR
-  python experiments/backend_replay.py --best experiments/results/physics_study/genomes.json --backends cpu warp mjx
+  python experiments/backend_replay.py --best mtran_jax/gaits/four_legged.json --backends cpu warp mjx
 """
 
 from __future__ import annotations

@@ -300,12 +300,9 @@ def _determinism(args) -> None:
 
 
 def cmd_bench(args) -> int:
-    import runpy
+    from .bench import main as bench
 
-    bench = Path(__file__).resolve().parents[1] / "benchmarks" / "throughput.py"
-    if not bench.exists():
-        raise MtranError("mtran bench needs the source checkout (benchmarks/throughput.py)")
-    runpy.run_path(str(bench), run_name="mtran_bench")["main"](args.rest)  # its errors: mtran bench's
+    bench(args.rest)  # its errors: mtran bench's
     return 0
 
 

@@ -11,8 +11,8 @@ from mtran_jax.errors import MtranError
 from mtran_jax.rollout import MjxBackend, Sizes
 
 GAITS = {
-    "four_legged": "experiments/results/physics_study/genomes.json",
-    "thread": "experiments/results/physics_study_thread/genomes.json",
+    "four_legged": "mtran_jax/gaits/four_legged.json",
+    "thread": "mtran_jax/gaits/thread.json",
 }
 
 

@@ -52,7 +52,7 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
     (["benchmarks/cost_model.py", "--merge", "README.md", "--out", "cm"], "README.md: no cost-model rows"),
     (["benchmarks/same_metrics.py", "/nonexistent"], "give two run folders or more"),
     (["experiments/fig8_tables.py", "--confgs", "wheel"], "did you mean --configs"),  # an option with choices
-    (["experiments/gait_analysis.py", "--best", "experiments/results/physics_study/genomes.json"], "not a best.json"),
+    (["experiments/gait_analysis.py", "--best", "mtran_jax/gaits/four_legged.json"], "not a best.json"),
 ]
 
 

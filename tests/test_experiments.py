@@ -217,7 +217,7 @@ def test_backend_replay_an_evolved_walker_moves_the_same_on_both_backends(tmp_pa
 def test_physics_study_compares_levers_on_committed_gaits(tmp_path):
     import physics_study
 
-    genomes = EXPERIMENTS / "results" / "physics_study_thread" / "genomes.json"
+    genomes = EXPERIMENTS.parent / "mtran_jax" / "gaits" / "thread.json"
     args = ["--genomes", str(genomes), "--top", "2", "--seconds", "0.9", "--study", "levers", "--out", str(tmp_path)]
     physics_study.main(args)
     rows = json.loads((tmp_path / "physics_study.json").read_text())["studies"]["levers"]
