@@ -12,7 +12,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -23,7 +22,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from . import _env, backends, checkpoint, distributed, episode, fitness, mjcf, morphology, optimizers
+from . import _env, backends, checkpoint, distributed, episode, fitness, mjcf, morphology, optimizers, runfolder
 from . import settings as S
 from .errors import MtranError
 from .genome import Genome
@@ -245,20 +244,6 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def _prepare_out(out: Path, force: bool) -> None:
-    if out.exists() and (out / "config.json").exists():
-        if not force:
-            raise MtranError(f"{out} already holds a run: use --resume {out} to continue it, or --force to replace it")
-        shutil.rmtree(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write_test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        raise MtranError(f"output folder {out}: not writable ({e.strerror})") from None
-
-
 def evolve(
     config: str | Path | None = None,
     out: str | Path | None = None,
@@ -281,6 +266,31 @@ def evolve(
     ``time_limit`` (seconds of wall time) the run stops, checkpointed, before a generation
     that would end past it (the last generation's time is the estimate); resuming continues it.
     """
+    held: list = []  # the run folder's lock, released however the run ends
+    try:
+        return _evolve(held, **{k: v for k, v in locals().items() if k != "held"})
+    finally:
+        for lock in held:
+            lock.release()
+
+
+def _evolve(
+    held: list,
+    config: str | Path | None = None,
+    out: str | Path | None = None,
+    cfg: S.Settings | None = None,
+    seeds: list[int] | None = None,
+    backend: str | None = None,
+    optimizer: str | None = None,
+    resume: str | Path | None = None,
+    generations: int | None = None,
+    force: bool = False,
+    progress: bool = False,
+    outputs: bool = True,
+    log=None,
+    time_limit: float | None = None,
+) -> Result:
+    """The run of ``evolve``; ``held`` receives the run folder's lock."""
     started = time.time()
     log = log or (lambda s: None)
     if resume is not None:
@@ -289,6 +299,8 @@ def evolve(
             frozen = json.loads((out / "config.json").read_text())
         except (OSError, json.JSONDecodeError) as e:
             raise MtranError(f"--resume {out}: not a run folder ({type(e).__name__})") from None
+        if distributed.is_primary():
+            held.append(runfolder.Lock(out))
         base = frozen["settings"]
         cfg_new = S.override(base, {}) if cfg is None else cfg
         if generations is not None:
@@ -316,7 +328,8 @@ def evolve(
         if out is not None:
             out = Path(out)
             if distributed.is_primary():
-                _prepare_out(out, force)
+                held.append(runfolder.claim(out))
+                runfolder.prepare(out, force)
     morph = morphology.parse(config_data, str(config_data.get("name", config)))
     where = {"mjx": "MJX (jax impl)", "warp": "MJX (warp impl)"}.get(backend, "MuJoCo C on all CPU cores")
     where += f" on {jax.default_backend().upper()}" if backend != "cpu" else ""

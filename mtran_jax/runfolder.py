@@ -1,0 +1,129 @@
+"""A run folder: what a run owns in it, how ``--force`` clears it, and the lock that lets one process
+own it at a time. A folder is a run's when its config.json is one a run wrote; ``--force`` removes
+only the files and folders a run writes, never a user's own."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+from pathlib import Path
+
+from .errors import MtranError
+
+RUN_FILES = ("config.json", "metrics.jsonl", "best.json", "fitness.png", "gait.png", "playback.csv")
+RUN_FILES += ("best_gait.mp4", "best_gait.gif")
+RUN_DIRS = ("checkpoints",)
+LOCK = ".mtran.lock"
+_CONFIG_KEYS = {"configuration", "settings", "seeds", "backend", "optimizer"}
+
+
+def is_run(out: Path) -> bool:
+    """Whether ``out`` holds a run's config.json (the keys a run writes, as JSON)."""
+    try:
+        doc = json.loads((out / "config.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return isinstance(doc, dict) and _CONFIG_KEYS <= set(doc)
+
+
+def _owned(out: Path) -> list[Path]:
+    """The entries of ``out`` a run writes: its files, checkpoints, and seed_<S> folders of its files."""
+    paths = [out / n for n in RUN_FILES + RUN_DIRS if (out / n).exists()]
+    for d in out.glob("seed_*"):
+        if d.is_dir() and d.name[5:].lstrip("-").isdigit() and all(p.name in RUN_FILES for p in d.iterdir()):
+            paths.append(d)
+    return paths
+
+
+def prepare(out: Path, force: bool) -> None:
+    """Make ``out`` ready for a new run: refuse a run already there (unless ``force``: then its own
+    files go, nothing else) and a folder whose config.json or checkpoints are not a run's."""
+    if out.exists() and not out.is_dir():
+        raise MtranError(f"output folder {out}: a file, not a folder")
+    if out.exists():
+        if is_run(out):
+            if not force:
+                raise MtranError(
+                    f"{out} already holds a run: use --resume {out} to continue it, or --force to replace it"
+                )
+            for p in _owned(out):
+                shutil.rmtree(p) if p.is_dir() else p.unlink()
+        elif (out / "config.json").exists():
+            raise MtranError(
+                f"{out}: its config.json is not a run's; --force removes only a run's own files: choose another --out"
+            )
+        elif (out / "checkpoints").exists():
+            if not force:
+                raise MtranError(
+                    f"{out} holds checkpoints but no run's config.json (a run stopped before it started, or "
+                    "another tool's): --force removes them, or choose another --out"
+                )
+            shutil.rmtree(out / "checkpoints")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write_test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise MtranError(f"output folder {out}: not writable ({e.strerror})") from None
+
+
+def claim(out: Path) -> Lock:
+    """The lock of ``out``, made (with its parents) if it does not exist; before anything in it changes."""
+    if out.exists() and not out.is_dir():
+        raise MtranError(f"output folder {out}: a file, not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        return Lock(out)
+    except OSError as e:
+        raise MtranError(f"output folder {out}: not writable ({e.strerror})") from None
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class Lock:
+    """``out/.mtran.lock`` naming the process that owns the folder; a lock whose process (on this
+    host) is gone is stale and taken over."""
+
+    def __init__(self, out: Path):
+        self.path = out / LOCK
+        me = {"pid": os.getpid(), "host": socket.gethostname()}
+        for _ in range(2):
+            try:
+                fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+            except FileExistsError:
+                holder = self._holder()
+                if holder and (holder.get("host") != me["host"] or _alive(int(holder.get("pid", -1)))):
+                    raise MtranError(
+                        f"{out} is in use by process {holder.get('pid')} on {holder.get('host')} "
+                        f"(if that process is gone, remove {self.path})"
+                    ) from None
+                self.path.unlink(missing_ok=True)  # stale: its process is gone
+                continue
+            with os.fdopen(fd, "w") as f:
+                json.dump(me, f)
+            self.held = True
+            return
+        raise MtranError(f"{out}: could not take the lock {self.path}")
+
+    def _holder(self) -> dict | None:
+        try:
+            doc = json.loads(self.path.read_text())
+            return doc if isinstance(doc, dict) else None
+        except (OSError, ValueError):
+            return None
+
+    def release(self) -> None:
+        if getattr(self, "held", False):
+            self.path.unlink(missing_ok=True)
+            self.held = False

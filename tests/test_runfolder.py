@@ -1,0 +1,64 @@
+"""Run folders: --force removes only what a run wrote, foreign folders are refused, one process owns
+a folder at a time (stale locks taken over)."""
+
+import json
+import os
+
+import pytest
+
+from mtran_jax import runfolder, runner, settings
+from mtran_jax.errors import MtranError
+
+pytestmark = pytest.mark.hostile
+TINY = {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 1}
+
+
+def tiny_run(out, force=False):
+    cfg = settings.override(settings.defaults(), TINY)
+    return runner.evolve("two_module", out, cfg, backend="cpu", force=force, outputs=False)
+
+
+def test_force_never_deletes_a_users_folder(tmp_path):
+    (tmp_path / "config.json").write_text('{"mine": true}')
+    (tmp_path / "notes.txt").write_text("my notes")
+    for force in (False, True):
+        with pytest.raises(MtranError, match="not a run's"):
+            runfolder.prepare(tmp_path, force)
+    assert (tmp_path / "notes.txt").read_text() == "my notes" and (tmp_path / "config.json").exists()
+
+
+def test_force_replaces_a_run_and_keeps_the_users_files(tmp_path):
+    out = tmp_path / "r"
+    tiny_run(out)
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(MtranError, match="already holds a run"):
+        tiny_run(out)
+    tiny_run(out, force=True)
+    assert (out / "notes.txt").read_text() == "mine" and runfolder.is_run(out)
+    assert not (out / runfolder.LOCK).exists()  # released at the end
+
+
+def test_checkpoints_without_a_run_are_not_adopted(tmp_path):
+    (tmp_path / "checkpoints" / "3").mkdir(parents=True)
+    with pytest.raises(MtranError, match="checkpoints but no run"):
+        runfolder.prepare(tmp_path, False)
+    runfolder.prepare(tmp_path, True)
+    assert not (tmp_path / "checkpoints").exists()
+
+
+def test_one_process_owns_a_folder_and_stale_locks_are_taken_over(tmp_path):
+    import socket
+
+    lock = tmp_path / runfolder.LOCK
+    lock.write_text(json.dumps({"pid": os.getppid(), "host": socket.gethostname()}))  # a live process
+    with pytest.raises(MtranError, match="in use by process"):
+        tiny_run(tmp_path)
+    lock.write_text(json.dumps({"pid": 2**22 + 12345, "host": socket.gethostname()}))  # no such process
+    tiny_run(tmp_path)
+    assert runfolder.is_run(tmp_path) and not lock.exists()
+
+
+def test_a_file_as_the_output_folder_is_one_line(tmp_path):
+    (tmp_path / "f").write_text("x")
+    with pytest.raises(MtranError, match="a file, not a folder"):
+        tiny_run(tmp_path / "f")
