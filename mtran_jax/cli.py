@@ -224,7 +224,7 @@ def cmd_evolve(args) -> int:
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         args.quiet = args.quiet or not distributed.is_primary()
     log = (lambda s: print(s, file=sys.stderr)) if distributed.is_primary() else (lambda s: None)
-    if args.time_limit is not None and not args.time_limit > 0:
+    if args.time_limit is not None and not 0 < args.time_limit < float("inf"):
         raise MtranError(f"--time-limit {args.time_limit}: expected a positive number of seconds")
     if args.resume:
         cfg = None
@@ -277,6 +277,10 @@ def cmd_evolve(args) -> int:
             log=log,
             time_limit=args.time_limit,
         )
+    if res.interrupted_at is not None:
+        where = f": resume with mtran evolve --resume {res.out}" if res.out is not None else ""
+        print(f"mtran evolve: stopped by a signal at generation {res.interrupted_at}{where}", file=sys.stderr)
+        return 130
     for b in res.best if distributed.is_primary() else []:
         print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))
     return 0

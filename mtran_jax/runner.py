@@ -45,6 +45,7 @@ class Result:
     best: list[dict]  # per run: genome and metrics
     stopped: list[str]
     warnings: list[str] = dataclasses.field(default_factory=list)  # e.g. warp overflows, one line each
+    interrupted_at: int | None = None  # the generation a signal stopped the run at (checkpointed there)
 
 
 def _sizes(backend: str, mjm, phy):
@@ -210,6 +211,18 @@ def _frozen(config_data: dict, cfg, seeds, backend, optimizer) -> dict:
     }
 
 
+def identity(frozen: dict) -> str:
+    """A run's identity: a hash of what it was made with (structure, settings but those a resume may
+    change, seeds, backend, optimizer); its checkpoints carry it and no other run adopts them."""
+    import hashlib
+
+    settings = {
+        ns: {k: v for k, v in d.items() if f"{ns}.{k}" not in RESUMABLE} for ns, d in frozen["settings"].items()
+    }
+    doc = {k: frozen.get(k) for k in ("configuration", "seeds", "backend", "optimizer")} | {"settings": settings}
+    return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
+
+
 def _differences(old: dict, new: dict) -> list[str]:
     diffs = []
     base = S.defaults()  # a key the old run lacks (older version) had its default value
@@ -222,6 +235,32 @@ def _differences(old: dict, new: dict) -> list[str]:
         if old.get(key) != new.get(key):
             diffs.append(key)
     return diffs
+
+
+class _Signals:
+    """SIGINT and SIGTERM during the loop: the first asks the run to stop at the next generation
+    boundary (checkpointed); a second SIGINT stops at once (the last complete checkpoint stays)."""
+
+    def __enter__(self):
+        import signal
+        import threading
+
+        self.got, self.old = None, {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self.old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, sig, frame):
+        if self.got is not None and sig == 2:
+            raise KeyboardInterrupt
+        self.got = sig
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, h in self.old.items():
+            signal.signal(sig, h)
 
 
 class _Progress:
@@ -353,8 +392,14 @@ def _evolve(
         ckpt = checkpoint.Checkpoints(
             out / "checkpoints", cfg["run"]["checkpoint_every"], cfg["run"]["keep_checkpoints"]
         )
+        run_id = identity(frozen)
         if resume is not None and ckpt.steps():
             gen, restored, meta, warnings = ckpt.restore(state)
+            if meta.get("identity", run_id) != run_id:  # runs before identities were kept have none
+                raise MtranError(
+                    f"--resume {out}: its checkpoints belong to another run, or config.json was edited since "
+                    "(structure, settings, seeds, backend or optimizer differ): restore config.json or start a new run"
+                )
             for w in warnings:
                 log(f"warning: {w}")
             state = distributed.replicate(restored._replace(active=np.asarray(meta["active"], bool)))
@@ -364,21 +409,38 @@ def _evolve(
             ]
             log(f"resumed {out} at generation {gen}")
     total = cfg["ga"]["generations"]
+    start_gen = int(state.generation)
+    if resume is not None and total < start_gen:
+        raise MtranError(f"--generations {total}: the run in {out} has done {start_gen} already")
     extending = resume is not None and generations is not None and not bool(np.any(np.asarray(state.active)))
     if extending and int(state.generation) < total:  # more generations asked of a run that stopped
         state = state._replace(active=distributed.replicate(np.ones(len(seeds), bool)))
         stopped = ["generations" for _ in seeds]
     bar = _Progress(total, progress)
     last = 0.0
+    interrupted = None
     try:
+        signals = _Signals().__enter__()
         while int(state.generation) < total and bool(np.any(np.asarray(state.active))):
             t0 = time.time()
+            if signals.got is not None:
+                interrupted = signals.got
+                gen, active = int(state.generation), np.asarray(state.active)
+                if ckpt is not None and gen and gen % cfg["run"]["checkpoint_every"]:
+                    meta = {"generation": gen, "history": history, "active": active.tolist(), "stopped": stopped}
+                    ckpt.save(gen, state, meta | {"identity": run_id}, force=True)
+                break
             if time_limit is not None and t0 - started + last > time_limit:
                 gen, active = int(state.generation), np.asarray(state.active)
                 stopped = [f"time limit at generation {gen}" if a else s for s, a in zip(stopped, active, strict=True)]
                 if ckpt is not None and gen % cfg["run"]["checkpoint_every"]:  # resume where it stopped
                     meta = {"generation": gen, "history": history, "active": active.tolist(), "stopped": stopped}
-                    ckpt.save(gen, state, meta, force=True)
+                    ckpt.save(gen, state, meta | {"identity": run_id}, force=True)
+                if gen == start_gen:  # nothing done: resuming again would not get further
+                    raise MtranError(
+                        f"--time-limit {time_limit:g} s: reached before the first generation of this run "
+                        f"(start-up took {t0 - started:.0f} s): give it more time"
+                    )
                 log(f"time limit: stopped at generation {gen} (resume to continue)")
                 break
             state, gm = step(state)
@@ -406,15 +468,19 @@ def _evolve(
                 if distributed.is_primary():
                     _write_metrics(out, seeds, history)
                 meta = {"generation": gen, "history": history, "active": active.tolist(), "stopped": stopped}
-                ckpt.save(gen, state, meta)
+                ckpt.save(gen, state, meta | {"identity": run_id})
             bar.update(
                 gen, max(h[-1]["best"] for h in history if h), float(np.mean([h[-1]["mean"] for h in history if h]))
             )
     finally:
+        signals.__exit__()
         bar.close()
         if ckpt is not None:
             ckpt.close()
         sim.close()
+    if interrupted is not None:
+        gen = int(state.generation)
+        return Result(out, history, [], [f"signal {interrupted} at generation {gen}"] * len(seeds), warnings, gen)
     best = []
     for r in range(len(seeds)):
         g = jax.tree.map(lambda x, r=r: np.asarray(x[r]), state.best)

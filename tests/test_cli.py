@@ -25,6 +25,8 @@ BAD = [
     (["simulate", "two_module", "--genome", "/no.json", "--out", "/nonexistent/s"], "--genome /no.json: cannot"),
     (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
     (["evolve", "two_module", "--time-limit", "-5"], "--time-limit"),
+    (["evolve", "two_module", "--time-limit", "inf"], "--time-limit"),
+    (["evolve", "two_module", "--seeds", ""], "--seeds ''"),
     (["evolve", "two_module", "--settings", "calibratd"], "shipped presets: calibrated"),
     (["evolve", "two_module", "--backend", "warp", "--deterministic"], "not bitwise repeatable"),
     (["evolve", "two_module", "--set", "run.backend=warp", "--deterministic"], "not bitwise repeatable"),
@@ -193,3 +195,19 @@ def test_the_documented_minimum_population_runs_without_islands():
     assert settings.override(settings.defaults(), {"ga.population": 4})["ga"]["population"] == 4
     with pytest.raises(Exception, match=r"island.migrants: must be under the survivors \(2\) when island.interval"):
         settings.override(settings.defaults(), {"ga.population": 4, "island.interval": 5})
+
+
+def test_a_time_limit_shorter_than_the_start_up_is_an_error_not_a_silent_stop(tmp_path):
+    rc, out, err = mtran(
+        "evolve",
+        "two_module",
+        "--time-limit",
+        "0.001",
+        "--population",
+        "4",
+        "--seconds",
+        "0.15",
+        "--out",
+        str(tmp_path / "r"),
+    )
+    assert rc == 2 and "reached before the first generation" in err.strip().splitlines()[-1], err[-500:]

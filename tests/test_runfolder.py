@@ -62,3 +62,37 @@ def test_a_file_as_the_output_folder_is_one_line(tmp_path):
     (tmp_path / "f").write_text("x")
     with pytest.raises(MtranError, match="a file, not a folder"):
         tiny_run(tmp_path / "f")
+
+
+def test_an_edited_config_json_is_refused_on_resume(tmp_path):
+    out = tmp_path / "r"
+    tiny_run(out)
+    doc = json.loads((out / "config.json").read_text())
+    doc["settings"]["cpg"]["k"] = 9.0  # a hand edit that would silently change the result
+    (out / "config.json").write_text(json.dumps(doc))
+    with pytest.raises(MtranError, match="config.json was edited"):
+        runner.evolve(resume=out, generations=2, outputs=False)
+
+
+def test_sigterm_stops_at_a_generation_boundary_with_a_checkpoint_and_a_resume_line(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "r"
+    args = ["evolve", "two_module", "--backend", "cpu", "--population", "4", "--generations", "500"]
+    args += ["--seconds", "0.15", "--out", str(out), "--quiet"]
+    p = subprocess.Popen([sys.executable, "-m", "mtran_jax.cli", *args], stderr=subprocess.PIPE, text=True)
+    metrics = out / "metrics.jsonl"
+    t0 = time.time()
+    while (not metrics.exists() or len(metrics.read_text().splitlines()) < 2) and time.time() - t0 < 300:
+        time.sleep(0.2)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 130, err[-600:]
+    assert f"resume with mtran evolve --resume {out}" in err.strip().splitlines()[-1]
+    done = len(metrics.read_text().splitlines())
+    assert done < 500 and not (out / runfolder.LOCK).exists()
+    res = runner.evolve(resume=out, generations=done + 1, outputs=False)
+    assert [h["generation"] for h in res.history[0]] == list(range(1, done + 2))
