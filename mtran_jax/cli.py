@@ -195,7 +195,7 @@ def cmd_simulate(args) -> int:
     if not args.no_video:
         from . import render
 
-        render.video(mjm, traj.qpos[::4], out / "video.mp4", fps=17, width=240, height=180)
+        render.video(mjm, traj.qpos[::4], out / "video.mp4", fps=17)
     print(json.dumps(doc))
     return 0
 

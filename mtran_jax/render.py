@@ -26,7 +26,10 @@ def _camera(m: mujoco.MjModel, d: mujoco.MjData, distance: float | None = None) 
 
 
 def frames(m: mujoco.MjModel, qpos: np.ndarray, width=480, height=360, distance=None) -> list[np.ndarray]:
-    """Renders one RGB frame per row of ``qpos`` (a tracking camera on the COM)."""
+    """Renders one RGB frame per row of ``qpos``: a camera that tracks the robot's centre of mass at
+    the distance that frames the first one (the model's offscreen buffer grows to the size asked)."""
+    m.vis.global_.offwidth = max(m.vis.global_.offwidth, int(width))
+    m.vis.global_.offheight = max(m.vis.global_.offheight, int(height))
     d = mujoco.MjData(m)
     try:
         r = mujoco.Renderer(m, height, width)
@@ -37,9 +40,23 @@ def frames(m: mujoco.MjModel, qpos: np.ndarray, width=480, height=360, distance=
         for q in np.atleast_2d(qpos):
             d.qpos[:] = q
             mujoco.mj_forward(m, d)
-            r.update_scene(d, camera=_camera(m, d, distance))
+            cam = _camera(m, d, distance)
+            distance = cam.distance  # fixed from the first frame: the view follows, it does not zoom
+            r.update_scene(d, camera=cam)
             out.append(r.render().copy())
     return out
+
+
+def encoder() -> str | None:
+    """An ffmpeg for MP4: the system's, else the one the ``video`` extra installs (imageio-ffmpeg)."""
+    if shutil.which("ffmpeg"):
+        return shutil.which("ffmpeg")
+    try:
+        import imageio_ffmpeg
+
+        return imageio_ffmpeg.get_ffmpeg_exe()
+    except (ImportError, RuntimeError):
+        return None
 
 
 def picture(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, width=480, height=360) -> Path:
@@ -51,15 +68,16 @@ def picture(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, width=480, he
     return Path(path)
 
 
-def video(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, fps: int = 30, width=320, height=240) -> Path:
-    """An MP4 (ffmpeg) or, where no encoder is available, a GIF of the trajectory."""
+def video(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, fps: int = 30, width=640, height=480) -> Path:
+    """An MP4 (ffmpeg: the system's or imageio-ffmpeg's) or, where no encoder is available, a GIF."""
     from PIL import Image
 
     imgs = frames(m, qpos, width, height)
     path = Path(path)
-    if shutil.which("ffmpeg") and path.suffix == ".mp4":
+    ffmpeg = encoder()
+    if ffmpeg and path.suffix == ".mp4":
         cmd = [
-            "ffmpeg",
+            ffmpeg,
             "-y",
             "-loglevel",
             "error",

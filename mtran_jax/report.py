@@ -44,7 +44,7 @@ def write_run(out: Path, morph, cfg, result, log, video: bool = True) -> None:
             try:
                 from . import render
 
-                path = render.video(mjm, traj.qpos[::4], folder / "best_gait.mp4", fps=17, width=240, height=180)
+                path = render.video(mjm, traj.qpos[::4], folder / "best_gait.mp4", fps=17)
                 log(f"video: {path}")
             except Exception as e:  # rendering is optional: say why it was skipped
                 log(f"video skipped: {e}")

@@ -104,6 +104,19 @@ def test_simulate_writes_metrics_trajectory_plot_video(tmp_path):
     assert (out / "video.gif").exists() or (out / "video.mp4").exists()
 
 
+def test_videos_are_mp4_at_640x480_through_the_video_extra(tmp_path):
+    import subprocess as sp
+
+    from mtran_jax import mjcf, morphology, render
+
+    m = mjcf.build_model(morphology.load("two_module"))
+    q = mjcf.init_data(m).qpos
+    path = render.video(m, [q, q, q], tmp_path / "v.mp4", fps=10)  # headless EGL: .ci/run installs it
+    assert render.encoder() is not None and path.suffix == ".mp4" and path.stat().st_size > 0
+    probe = sp.run([render.encoder(), "-i", str(path)], capture_output=True, text=True)
+    assert "640x480" in probe.stderr
+
+
 def test_evolve_then_resume_from_the_command_line(tmp_path):
     out = tmp_path / "run"
     args = [
