@@ -1,4 +1,4 @@
-"""The ``mtran`` command: validate, show, export-mjcf, simulate, evolve, bench.
+"""The ``mtran`` command: validate, show, export-mjcf, simulate, evolve, compare, bench.
 
 Bad input ends with one line on stderr naming what is wrong and a non-zero exit.
 """
@@ -303,6 +303,15 @@ def _determinism(args) -> None:
         _env.set_deterministic(False)
 
 
+def cmd_compare(args) -> int:
+    from .compare import compare
+
+    doc = compare(args.runs, args.out)
+    print(Path(args.out) / "compare.md")
+    print(json.dumps(doc["best_fitness"]))
+    return 0
+
+
 def cmd_bench(args) -> int:
     from .bench import main as bench
 
@@ -375,6 +384,10 @@ def parser() -> argparse.ArgumentParser:
     g.add_argument("--process-id", type=int, metavar="I")
     _common(p)
     p.set_defaults(func=cmd_evolve)
+    p = sub.add_parser("compare", help="many runs in one plot and one table (run folders or a --seeds folder)")
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR")
+    p.add_argument("--out", required=True, metavar="DIR")
+    p.set_defaults(func=cmd_compare)
     p = sub.add_parser("bench", help="throughput benchmark (benchmarks/throughput.py options)", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_bench)

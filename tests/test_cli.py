@@ -224,3 +224,17 @@ def test_a_time_limit_shorter_than_the_start_up_is_an_error_not_a_silent_stop(tm
         str(tmp_path / "r"),
     )
     assert rc == 2 and "reached before the first generation" in err.strip().splitlines()[-1], err[-500:]
+
+
+def test_compare_puts_a_seeds_batch_in_one_plot_and_table(tmp_path):
+    run = tmp_path / "b"
+    args = ["evolve", "two_module", "--backend", "cpu", "--seeds", "0-2", "--population", "4", "--generations", "2"]
+    assert cli.main([*args, "--seconds", "0.15", "--out", str(run), "--quiet"]) == 0
+    assert cli.main(["compare", str(run), "--out", str(tmp_path / "c")]) == 0
+    doc = json.loads((tmp_path / "c" / "compare.json").read_text())
+    assert len(doc["runs"]) == 3 and len(doc["median_best_per_generation"]) == 2
+    assert (tmp_path / "c" / "compare.png").stat().st_size > 0 and "| run |" in (
+        tmp_path / "c" / "compare.md"
+    ).read_text()
+    rc, _, err = mtran("compare", str(tmp_path / "nothing"), "--out", str(tmp_path / "d"))
+    assert rc == 2 and "not a run folder" in err and len(err.strip().splitlines()) == 1
