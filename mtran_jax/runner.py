@@ -10,6 +10,7 @@ batch along a leading axis; each draws the random stream it would draw alone.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import os
 import sys
@@ -283,6 +284,22 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+def _releasing(fn):
+    """``fn(..., held=[])``: the locks it appends to ``held`` are released however it ends."""
+
+    @functools.wraps(fn)
+    def run(*args, **kwargs):
+        held: list = []
+        try:
+            return fn(*args, **kwargs, held=held)
+        finally:
+            for lock in held:
+                lock.release()
+
+    return run
+
+
+@_releasing
 def evolve(
     config: str | Path | None = None,
     out: str | Path | None = None,
@@ -297,6 +314,7 @@ def evolve(
     outputs: bool = True,
     log=None,
     time_limit: float | None = None,
+    held: list | None = None,
 ) -> Result:
     """Evolves CPG networks for a configuration; returns the histories and best genomes.
 
@@ -304,32 +322,9 @@ def evolve(
     (``generations`` may extend it); anything else that differs is refused. With
     ``time_limit`` (seconds of wall time) the run stops, checkpointed, before a generation
     that would end past it (the last generation's time is the estimate); resuming continues it.
+    SIGINT or SIGTERM stops it at the next generation boundary, checkpointed (``interrupted_at``).
+    ``held`` is the decorator's: the run folder's lock, released however the run ends.
     """
-    held: list = []  # the run folder's lock, released however the run ends
-    try:
-        return _evolve(held, **{k: v for k, v in locals().items() if k != "held"})
-    finally:
-        for lock in held:
-            lock.release()
-
-
-def _evolve(
-    held: list,
-    config: str | Path | None = None,
-    out: str | Path | None = None,
-    cfg: S.Settings | None = None,
-    seeds: list[int] | None = None,
-    backend: str | None = None,
-    optimizer: str | None = None,
-    resume: str | Path | None = None,
-    generations: int | None = None,
-    force: bool = False,
-    progress: bool = False,
-    outputs: bool = True,
-    log=None,
-    time_limit: float | None = None,
-) -> Result:
-    """The run of ``evolve``; ``held`` receives the run folder's lock."""
     started = time.time()
     log = log or (lambda s: None)
     if resume is not None:
