@@ -118,6 +118,9 @@ def _height(children: dict[int, list], root: int) -> int:
     return best
 
 
+MAX_DEPTH = 490  # bodies in one chain from the root: tinyxml2 nests at most 500 elements (measured: 496 builds)
+
+
 def tree_root(morph: Morphology, where: str = "first") -> int:
     """The block the body tree hangs from: block 0 (``first``) or the spanning tree's centre, the
     block that makes the tree shallowest (``centre``; MJX loops over tree levels, so depth is its
@@ -264,6 +267,14 @@ def build_xml(
     phy, mot = cfg["physics"], cfg["motor"]
     robot_mask = (3, 3) if phy["module_collision"] else (2, 1)
     root = tree_root(morph, phy["root"])
+    depth = _height(_adjacency(_spanning_tree(morph)[0]), root)
+    if depth > MAX_DEPTH:
+        centre = _height(_adjacency(_spanning_tree(morph)[0]), tree_root(morph, "centre"))
+        hint = f"; --set physics.root=centre makes it {centre}" if centre < depth and phy["root"] != "centre" else ""
+        raise ConfigurationError(
+            f"{morph.name}: its body tree is {depth} bodies deep from its root, over the {MAX_DEPTH} that MuJoCo's "
+            f"XML parser nests{hint}"
+        )
     w.body(root, None, "    ", None, None)
     if len(w.visited) != morph.num + len(morph.modules):
         raise ConfigurationError(f"{morph.name}: structure falls apart (tree did not reach every block)")

@@ -107,3 +107,14 @@ def test_wrong_types_in_a_configuration_are_named(change, message):
     doc = morphology.read("two_module") | change
     with pytest.raises(MtranError, match=message):
         morphology.parse(doc, "hostile")
+
+
+def test_a_structure_too_deep_for_the_xml_parser_is_refused_with_its_limit_and_a_way_out():
+    from mtran_jax import mjcf
+
+    mods = [{"name": f"m{i}", "active": [2 * i, 0, 0], "passive": [2 * i + 1, 0, 0], "axis": "y"} for i in range(200)]
+    chain = morphology.parse({"name": "chain", "modules": mods}, "chain")
+    with pytest.raises(MtranError, match=r"600 bodies deep .* physics.root=centre makes it 301"):
+        mjcf.build_model(chain)
+    cfg = settings.override(settings.defaults(), {"physics.root": "centre"})
+    assert mjcf.build_model(chain, cfg).nbody == 601  # the same structure hung from its centre builds
