@@ -23,7 +23,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from . import _env, backends, checkpoint, distributed, episode, fitness, mjcf, morphology, optimizers, runfolder
+from . import _env, backends, checkpoint, distributed, episode, fitness, memory, mjcf, morphology, optimizers, runfolder
 from . import settings as S
 from .errors import MtranError
 from .genome import Genome
@@ -359,6 +359,7 @@ def evolve(
         seeds = list(seeds if seeds is not None else [cfg["run"]["seed"]])
         backend = pick_backend(backend or cfg["run"]["backend"])
         optimizer = optimizer or cfg["run"]["optimizer"]
+        memory.check(morphology.parse(config_data, str(config_data.get("name", config))).num, cfg, len(seeds))
         if out is not None:
             out = Path(out)
             if distributed.is_primary():
@@ -438,7 +439,15 @@ def evolve(
                     )
                 log(f"time limit: stopped at generation {gen} (resume to continue)")
                 break
-            state, gm = step(state)
+            try:
+                state, gm = step(state)
+            except Exception as e:  # the device's memory: one line naming the setting, not XLA's report
+                if "RESOURCE_EXHAUSTED" not in str(e) and "out of memory" not in str(e).lower():
+                    raise
+                n = cfg["ga"]["population"] * len(seeds)
+                raise MtranError(
+                    f"{backend}: out of device memory with {n:,} individuals: lower ga.population"
+                ) from None
             gm = jax.tree.map(np.asarray, gm)
             secs = last = time.time() - t0
             if int(gm["overflow"]) > 0:

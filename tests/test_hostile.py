@@ -8,7 +8,7 @@ from hypothesis import given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
-from mtran_jax import morphology, settings
+from mtran_jax import morphology, runner, settings
 from mtran_jax.errors import MtranError
 
 pytestmark = pytest.mark.hostile
@@ -118,3 +118,14 @@ def test_a_structure_too_deep_for_the_xml_parser_is_refused_with_its_limit_and_a
         mjcf.build_model(chain)
     cfg = settings.override(settings.defaults(), {"physics.root": "centre"})
     assert mjcf.build_model(chain, cfg).nbody == 601  # the same structure hung from its centre builds
+
+
+def test_a_population_beyond_the_hosts_memory_is_refused_before_anything_is_made(tmp_path):
+    from mtran_jax import memory
+
+    cfg = settings.override(settings.defaults(), {"ga.population": 10**9})
+    with pytest.raises(MtranError, match=r"need about [\d,.]+ GiB of memory, this machine has"):
+        runner.evolve("two_module", tmp_path / "r", cfg, backend="cpu")
+    assert not (tmp_path / "r").exists()
+    big = settings.override(settings.defaults(), {"ga.population": 16384})
+    memory.check(18, big, 1)  # the batches the GPU sweeps use fit easily (about 20 KiB each on the host)

@@ -1,0 +1,36 @@
+"""Memory a population needs, estimated before anything is allocated, against what the host has."""
+
+from __future__ import annotations
+
+import os
+
+from .errors import MtranError
+from .settings import Settings, control_steps, substeps
+
+
+def host_bytes_per_individual(num: int, cfg: Settings) -> int:
+    """The cpu backend's float64 arrays per individual (state before and after each physics step of
+    a control step, sensors, the COM path) and the controller's, for a structure of ``num`` CPGs."""
+    nq, nv = 7 + num, 6 + num  # a free root plus one hinge per CPG (rigid connections add no dof)
+    nstate, nsens = 1 + nq + nv, 3 + num
+    n_sub, n_ctrl = substeps(cfg), control_steps(cfg)
+    return 8 * (nstate * (2 + n_sub) + n_sub * nsens + 2 * (n_ctrl + 1)) + 4 * (num * num + 12 * num)
+
+
+def physical_bytes() -> int | None:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check(num: int, cfg: Settings, runs: int) -> None:
+    """Refuse a population whose host arrays would not fit in this machine's memory (the estimate
+    and the memory in the message)."""
+    n = cfg["ga"]["population"] * runs
+    need, have = n * host_bytes_per_individual(num, cfg), physical_bytes()
+    if have is not None and need > 0.8 * have:
+        raise MtranError(
+            f"setting ga.population: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
+            f"this machine has {have / 2**30:,.1f} GiB: lower ga.population (or the number of seeds)"
+        )
