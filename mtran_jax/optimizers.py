@@ -40,6 +40,9 @@ def network_mask(morph: Morphology, network: str) -> np.ndarray:
 def make(name: str, cfg, morph: Morphology) -> Optimizer:
     mask = network_mask(morph, cfg["ga"]["network"])
     mod = {"ga": ga, "es": es}[name]
+    cuts = morph.num * morph.num - 1  # N-point crossover cuts the flattened weight matrix between entries
+    if name == "ga" and cfg["ga"]["crossover_points"] > cuts:
+        raise MtranError(f"setting ga.crossover_points: at most {cuts} for {morph.name} ({morph.num} CPGs)")
     if cfg["ga"]["symmetric"]:
         if name != "ga":
             raise MtranError("setting ga.symmetric: only the GA evolves a symmetric network (§V-A)")

@@ -129,3 +129,12 @@ def test_a_population_beyond_the_hosts_memory_is_refused_before_anything_is_made
     assert not (tmp_path / "r").exists()
     big = settings.override(settings.defaults(), {"ga.population": 16384})
     memory.check(18, big, 1)  # the batches the GPU sweeps use fit easily (about 20 KiB each on the host)
+
+
+def test_more_crossover_points_than_the_genome_has_cuts_is_refused():
+    from mtran_jax import optimizers
+
+    morph = morphology.load("two_module")
+    cfg = settings.override(settings.defaults(), {"ga.crossover_points": 1000})
+    with pytest.raises(MtranError, match="ga.crossover_points: at most 15 for two_module"):
+        optimizers.make("ga", cfg, morph)
