@@ -1,4 +1,4 @@
-"""Many GA runs in one batch against the same runs one after the other (issue 7).
+"""Many GA runs in one batch against the same runs one after the other.
 
 Evolves ``--seeds`` runs together (``mtran evolve --seeds``; one batch of seeds x population) and
 one run alone, each for ``--generations`` generations, and compares the steady time per

@@ -1,4 +1,4 @@
-"""Does a run inside a batch of seeds equal the same seed run alone? (issue 7)
+"""Does a run inside a batch of seeds equal the same seed run alone?
 
 Evolves ``--seeds`` together and each alone, and prints per seed whether the per-generation
 metrics are identical, and the largest relative difference (XLA may reorder float sums with

@@ -14,7 +14,7 @@ import numpy as np
 from . import episode, genome, mjcf, morphology, runner
 from .errors import MtranError, read_json
 
-RULE = 0.05  # issue 5: a speed setting may move fitness or speed by at most 5%
+RULE = 0.05  # a speed setting may move fitness or speed by at most 5% (the rule for a default)
 
 
 def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.Morphology, dict, genome.Genome]:

@@ -176,7 +176,8 @@ def fit(names, base, rounds=(64, 32, 32), seed: int = 0, targets=None, **loss_kw
             v[0] = best  # re-measured with its batch: one program per batch, same numbers
         f, ph = measure(v, names, base)
         lo = loss(f, ph, v, names, targets, **loss_kw)
-        V.append(v), L.append(lo), F.append(f), Ph.append(ph)
+        for acc, x in zip((V, L, F, Ph), (v, lo, f, ph), strict=True):
+            acc.append(x)
         allv, alll = np.concatenate(V), np.concatenate(L)
         best, spread = allv[np.argmin(alll)], spread / 2
     return Fit(list(names), best, np.concatenate(V), np.concatenate(L), np.concatenate(F), np.concatenate(Ph))

@@ -52,7 +52,7 @@ def test_cost_model_and_plot_run_at_a_tiny_size(tmp_path):
     src = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "h100_2026-12-12" / "four_legged.json"
     plot_throughput.main([str(src), "--out", str(tmp_path / "t.png"), "--table", str(tmp_path / "t.md")])
     assert (tmp_path / "t.png").stat().st_size > 1000
-    # session 1's file: (a) on MJX at 150, 4,096 and 16,384 (its CPU rows included compilation: not plotted)
+    # an H100 file: (a) on MJX at 150, 4,096 and 16,384 (its CPU rows included compilation: not plotted)
     rows = (tmp_path / "t.md").read_text().splitlines()
     assert rows[0].startswith("| config | backend | 150 | ") and rows[0].endswith("| 16,384 |")
     assert len(rows) == 3 and rows[2].startswith("| four_legged | mjx | ") and "838,888" in rows[2]
