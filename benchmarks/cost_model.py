@@ -15,10 +15,9 @@ import os
 from pathlib import Path
 
 import jax
-import throughput  # noqa: E402  (same folder)
 
 import mtran_jax  # noqa: F401
-from mtran_jax import episode, genome, mjcf, morphology, settings
+from mtran_jax import bench, episode, genome, mjcf, morphology, settings
 from mtran_jax.cli import Parser, script
 from mtran_jax.errors import MtranError, read_json
 
@@ -96,7 +95,7 @@ def main(argv=None):
     ap.add_argument("--pops", nargs="+", type=int, default=[40])
     ap.add_argument("--backends", nargs="+", default=["cpu"], choices=["cpu", "mjx"])
     ap.add_argument("--seconds", type=float, default=1.5)
-    ap.add_argument("--out", type=Path, default=Path("benchmarks/results/cost_model"))
+    ap.add_argument("--out", type=Path, default=Path("runs/cost_model"))
     ap.add_argument("--merge", nargs="+", type=Path, default=None, metavar="FILE", help="plot earlier runs' points")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -105,7 +104,7 @@ def main(argv=None):
         plot(args.out / "cost_model.png", rows, ", ".join(sorted(set(devices))) or "merged runs")
         return rows
     cfg = settings.override(settings.defaults(), {"episode.seconds": args.seconds})
-    host = throughput.host_info()
+    host = bench.host_info()
     rows = []
     for n in args.modules:
         morph = chain(n)
@@ -115,9 +114,9 @@ def main(argv=None):
             pop = genome.population(jax.random.PRNGKey(0), pop_size, morph.num, cfg)
             for backend in args.backends:
                 if backend == "cpu":
-                    r = throughput.time_cpu(mjm, ep, pop, os.cpu_count())
+                    r = bench.time_cpu(mjm, ep, pop, os.cpu_count())
                 else:
-                    r = throughput.time_mjx(mjm, ep, pop, 2)
+                    r = bench.time_mjx(mjm, ep, pop, 2)
                 steps = pop_size * ep.n_ctrl * ep.n_sub
                 rows.append(
                     {

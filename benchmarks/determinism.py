@@ -16,10 +16,10 @@ import time
 
 import jax
 import numpy as np
-from throughput import host_info, setup
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, genome, settings
+from mtran_jax.bench import host_info, setup
 from mtran_jax.cli import Parser, script
 
 

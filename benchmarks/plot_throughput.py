@@ -1,9 +1,9 @@
 """Throughput against population from throughput.py JSON files (one line per config/backend, merged over files).
 
-python benchmarks/plot_throughput.py benchmarks/results/h100_2026-12-12/four_legged.json --out PNG [--table MD]
+python benchmarks/plot_throughput.py bench.json --out PNG [--table MD]
 
 ``--table`` also writes the merged points as a markdown grid (one row per config and backend, one column
-per population, "-" where no file has the point), so the tables of RESULTS.md come from the same files.
+per population, "-" where no file has the point), so the tables of docs/benchmarks.md come from the same files.
 """
 
 from __future__ import annotations

@@ -15,10 +15,10 @@ from __future__ import annotations
 import json
 
 import numpy as np
-from throughput import host_info
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import evolve, settings
+from mtran_jax import evolve
+from mtran_jax.bench import host_info, run_settings
 from mtran_jax.cli import Parser, script
 
 
@@ -27,19 +27,6 @@ def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
     secs = [h["seconds"] for h in r.history[0]]
     steady = float(np.median(secs[1:])) if len(secs) > 1 else float(secs[0])
     return {"seeds": len(seeds), "first_generation_s": secs[0], "steady_s_per_generation": steady, "seconds": secs}
-
-
-def run_settings(population: int, generations: int, seconds: float):
-    """Every generation asked for is run (no stop criterion)."""
-    return settings.override(
-        settings.defaults(),
-        {
-            "ga.population": population,
-            "ga.generations": generations,
-            "episode.seconds": seconds,
-            "ga.stop_tolerance": 0.0,
-        },
-    )
 
 
 def main(argv=None) -> dict:

@@ -11,10 +11,9 @@ from __future__ import annotations
 
 import json
 
-from seeds_batch import run_settings
-
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import evolve
+from mtran_jax.bench import run_settings
 from mtran_jax.cli import Parser, script
 
 FIELDS = ("best", "mean", "length", "width", "loss", "frequency")

@@ -37,7 +37,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--top", type=int, default=None, help="the first N genomes of a genomes.json")
     ap.add_argument("--settings", default=None, help="the settings file or preset the genomes evolved under")
     ap.add_argument("--seconds", type=float, default=15.0)
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/backend_replay"))
+    ap.add_argument("--out", type=Path, default=Path("runs/backend_replay"))
     args = ap.parse_args(argv)
     ref_name, others = args.backends[0], args.backends[1:]
     rows = []

@@ -5,7 +5,7 @@ CPGs of `single`, weight +1 both ways), Case II (-1), Case III on `two_module` (
 0 -> 1 -> 2 -> 0 with weight -1, CPG 3 uncoupled: caterpillar motion). Writes a figure like
 Fig. 5 and a JSON/markdown table of frequency and phase difference beside the paper's.
 
-  python experiments/basic_cpg.py --out experiments/results/basic_cpg [--seconds 20]
+  python experiments/basic_cpg.py --out runs/basic_cpg [--seconds 20]
 """
 
 from __future__ import annotations
@@ -73,7 +73,7 @@ def figure(path, trajs):
 def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", default="experiments/results/basic_cpg")
+    ap.add_argument("--out", default="runs/basic_cpg")
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--set", action="append", default=[])

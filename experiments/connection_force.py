@@ -2,8 +2,8 @@
 playback of the recorded joint angles, against the 83 N magnet force (Table III), on normal ground
 and slopes.
 
-  python experiments/connection_force.py --best experiments/results/fig8_cpu_reduced/wheel/best.json \
-      --out experiments/results/wheel_force [--seconds 15]
+  python experiments/connection_force.py --best mtran_jax/gaits/wheel_calibrated_best.json \
+      --out runs/wheel_force [--seconds 15]
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--best", type=Path, required=True, help="a best.json (configuration and genome)")
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/wheel_force"))
+    ap.add_argument("--out", type=Path, default=Path("runs/wheel_force"))
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--terrains", nargs="+", default=["normal", "slope_up", "slope_down"])
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")

@@ -4,7 +4,7 @@ friction, armature) to the paper's Fig. 5 cases (frequencies 0.55, 0.88, 0.95, 1
 cpu-backend batch per case (``mtran_jax.identify``). Writes the fit (JSON, markdown), a plot of the four
 frequencies against each parameter around the fit, and with ``--preset NAME`` a settings preset.
 
-  python experiments/fig5_fit.py --out experiments/results/fig5_fit --preset fig5_fit
+  python experiments/fig5_fit.py --out runs/fig5_fit --preset fig5_fit
 """
 
 from __future__ import annotations
@@ -59,7 +59,7 @@ def figure(path: Path, fit: identify.Fit, sweep: dict) -> None:
 def main(argv=None) -> dict:
     runner.cpu_only()
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/fig5_fit"))
+    ap.add_argument("--out", type=Path, default=Path("runs/fig5_fit"))
     ap.add_argument("--params", nargs="+", default=list(identify.PARAMS), choices=list(identify.PARAMS))
     ap.add_argument("--rounds", nargs="+", type=int, default=[96, 48, 48], help="parameter sets per round")
     ap.add_argument("--seconds", type=float, default=20.0)

@@ -5,7 +5,7 @@ the script plots the fitness curves (mean and spread over seeds), and tabulates 
 oscillation frequency (Table II) and speed (Table IV, simulation column) beside the paper's, with
 the paper's claims checked: every configuration moves, the wheel (d) has the best fitness.
 
-  python experiments/fig8_tables.py --out experiments/results/fig8 [--paper] [--seeds 0-4]
+  python experiments/fig8_tables.py --out runs/fig8 [--paper] [--seeds 0-4]
   python experiments/fig8_tables.py --population 20 --generations 15 --seconds 8   # reduced
 
 A configuration whose folder already holds a run continues it (``--fresh`` starts over);
@@ -64,7 +64,7 @@ def plot(path: Path, results: dict) -> None:
 
 def main(argv=None):
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/fig8"))
+    ap.add_argument("--out", type=Path, default=Path("runs/fig8"))
     ap.add_argument("--configs", nargs="+", default=list(CONFIGS), choices=list(CONFIGS))
     ap.add_argument("--seeds", default="0-4")
     ap.add_argument("--population", type=int, default=150)

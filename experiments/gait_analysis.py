@@ -9,8 +9,8 @@
 - §IV-C-E: the real-time CPG controller against playback of the recorded joint angles (a
   position servo) on every terrain: distance, speed, heading change, failures, hip amplitude.
 
-  python experiments/gait_analysis.py --best experiments/results/four_legged_paper_h100/best.json \
-      --out experiments/results/gait_a [--seconds 15]
+  python experiments/gait_analysis.py --best mtran_jax/gaits/four_legged_best.json \
+      --out runs/gait_a [--seconds 15]
 """
 
 from __future__ import annotations
@@ -19,11 +19,11 @@ import json
 from pathlib import Path
 
 import numpy as np
-from terrains import compare, setup
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, fidelity, runner, settings, simulate
 from mtran_jax.cli import Parser, script
+from mtran_jax.playback import compare, setup
 
 
 def plots(out: Path, morph, traj, dt, pert, base):
@@ -73,8 +73,8 @@ def network(morph, g) -> dict:
 def main(argv=None):
     runner.cpu_only()  # MuJoCo C only: this process keeps JAX off any GPU
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--best", type=Path, default=Path("experiments/results/four_legged_paper_h100/best.json"))
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/gait_a"))
+    ap.add_argument("--best", type=Path, default=Path("mtran_jax/gaits/four_legged_best.json"))
+    ap.add_argument("--out", type=Path, default=Path("runs/gait_a"))
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--push", type=float, default=30.0, help="N, lateral, 0.2 s, at 1/3 and 2/3 of the episode")
     ap.add_argument("--settings", default=None, help="settings file or preset (default: those in --best, if any)")

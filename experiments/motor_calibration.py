@@ -6,7 +6,7 @@ and 0.5π rad/s. Each variant below changes only ``motor.no_load_speed`` (ω0) a
 the table puts frequency (Table II) and speed (Table IV) beside the paper's. The chosen variant
 ships as the settings preset ``calibrated`` (``--settings calibrated``).
 
-  python experiments/motor_calibration.py --out experiments/results/motor_calibration
+  python experiments/motor_calibration.py --out runs/motor_calibration
 """
 
 from __future__ import annotations
@@ -15,7 +15,10 @@ import json
 import math
 from pathlib import Path
 
-import fig8_tables
+try:  # imported as experiments.motor_calibration (the tests), or run as a script beside fig8_tables.py
+    from experiments import fig8_tables
+except ImportError:
+    import fig8_tables
 
 from mtran_jax.cli import Parser, script
 
@@ -29,7 +32,7 @@ VARIANTS = {  # name: settings changed
 
 def main(argv=None) -> dict:
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/motor_calibration"))
+    ap.add_argument("--out", type=Path, default=Path("runs/motor_calibration"))
     ap.add_argument("--configs", nargs="+", default=["four_legged", "six_legged", "h_shaped"])
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--seeds", default="0-2")

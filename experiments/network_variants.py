@@ -1,7 +1,7 @@
 """§V-A and §V-B: the GA with a mirror-symmetric network, and with connections only between
 neighbouring modules, against the free (global) GA on the same seeds, for configuration (a).
 
-  python experiments/network_variants.py --out experiments/results/network_variants [--paper sizes]
+  python experiments/network_variants.py --out runs/network_variants [--paper sizes]
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ VARIANTS = {"global (free)": {}, "symmetric (§V-A)": {"ga.symmetric": True}, "l
 
 def main(argv=None):
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/network_variants"))
+    ap.add_argument("--out", type=Path, default=Path("runs/network_variants"))
     ap.add_argument("--config", default="four_legged")
     ap.add_argument("--seeds", default="0-2")
     ap.add_argument("--population", type=int, default=150)

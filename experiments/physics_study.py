@@ -6,7 +6,7 @@ setting, the median over genomes of the relative change of fitness and speed aga
 reference. Rule used for defaults: a setting that moves either median by more than 2%
 (timestep) or 5% (speed levers) is not a default.
 
-  python experiments/physics_study.py --run RUN_DIR --top 8 --out experiments/results/physics_study
+  python experiments/physics_study.py --run RUN_DIR --top 8 --out runs/physics_study
   python experiments/physics_study.py --genomes top_genomes.json ...
 """
 
@@ -20,8 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import fidelity, morphology, optimizers, runner, settings
-from mtran_jax.checkpoint import Checkpoints
+from mtran_jax import fidelity, morphology, runner, runs, settings
 from mtran_jax.cli import Parser, script
 from mtran_jax.genome import Genome
 
@@ -44,14 +43,10 @@ VARIANTS = {
 
 
 def top_genomes(run: Path, k: int) -> tuple[dict, Genome]:
+    r = runs.load(run)
+    pop = r.population(0)  # seed 0's population: survivors first, best first
     frozen = json.loads((run / "config.json").read_text())
-    cfg = settings.load(saved=frozen["settings"])  # completed with defaults for keys it lacks
-    morph = morphology.parse(frozen["configuration"])
-    opt = optimizers.make(frozen["optimizer"], cfg, morph)
-    like = runner.init_state(opt, frozen["seeds"], morph.num)
-    _, state, _, _ = Checkpoints(run / "checkpoints").restore(like)
-    pop = state[0][0]  # GA state population of run 0: survivors first, best first
-    return frozen, Genome(jnp.asarray(pop[0][0, :k]), jnp.asarray(pop[1][0, :k]))
+    return frozen, Genome(jnp.asarray(pop.weights[:k]), jnp.asarray(pop.init[:k]))
 
 
 def main(argv=None):
@@ -63,7 +58,7 @@ def main(argv=None):
     ap.add_argument("--top", type=int, default=8)
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--study", choices=list(VARIANTS), nargs="+", default=list(VARIANTS))
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/physics_study"))
+    ap.add_argument("--out", type=Path, default=Path("runs/physics_study"))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     if args.run:

@@ -5,9 +5,9 @@ from the middle of the episode, and what distinguishes the gaits in numbers: how
 the floor on average, the COM height range, and the mean phase lag between neighbouring joints'
 angles along the CPG order.
 
-  python experiments/snapshots.py --best experiments/results/fig8_cpu_reduced_calibrated/four_legged/best.json \
-      experiments/results/fig8_cpu_reduced_calibrated/h_shaped/best.json --settings calibrated \
-      --out experiments/results/snapshots
+  python experiments/snapshots.py --best mtran_jax/gaits/four_legged_calibrated_best.json \
+      mtran_jax/gaits/h_shaped_calibrated_best.json --settings calibrated \
+      --out runs/snapshots
 """
 
 from __future__ import annotations
@@ -92,7 +92,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--settings", default=None, help="the settings file or preset the genomes evolved under")
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--frames", type=int, default=6)
-    ap.add_argument("--out", type=Path, default=Path("experiments/results/snapshots"))
+    ap.add_argument("--out", type=Path, default=Path("runs/snapshots"))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [describe(b, args.settings, args.seconds, args.frames, args.out) for b in args.best]

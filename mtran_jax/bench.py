@@ -124,7 +124,20 @@ def time_cpu(mjm, ep, pop, nthread: int, repeats: int = 2) -> dict:
     return {"warmup_s": warm, "run_s": min(times), "runs_s": times, "nthread": nthread, "valid": int(np.sum(out.valid))}
 
 
-def main(argv=None) -> dict:
+def run_settings(population: int, generations: int, seconds: float):
+    """Every generation asked for is run (no stop criterion)."""
+    return settings.override(
+        settings.defaults(),
+        {
+            "ga.population": population,
+            "ga.generations": generations,
+            "episode.seconds": seconds,
+            "ga.stop_tolerance": 0.0,
+        },
+    )
+
+
+def _parser() -> Parser:
     ap = Parser(prog="mtran bench", description=__doc__.splitlines()[0])
     ap.add_argument("--configs", nargs="+", default=["four_legged"])
     ap.add_argument("--pops", nargs="+", type=int, default=[150, 1500])
@@ -156,7 +169,43 @@ def main(argv=None) -> dict:
     )
     ap.add_argument("--fidelity-seconds", type=float, default=15.0)
     ap.add_argument("--out", default=None)
-    args = ap.parse_args(argv)
+    return ap
+
+
+def _gpu_rows(args, mjm, ep, pop, cfg, n: int, steps_per: int) -> dict:
+    """The GPU-family backends at population ``n``, one entry per backend and device count."""
+    row = {}
+    for impl in [] if args.no_mjx or n not in args.pops else args.backends:
+        for ndev in args.devices:
+            try:
+                r = time_mjx(mjm, ep, pop, args.repeats, ndev, impl, cfg)
+            except Exception as e:  # out of memory at large batches: report where it stops
+                r = {"error": f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"}
+            if "run_s" in r:
+                r["steps_per_s"] = n * steps_per / r["run_s"]
+                r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
+                r["peak_mib"] = peak_memory()
+            r["devices"] = ndev or jax.local_device_count()
+            row[impl if ndev == args.devices[0] else f"{impl}_{r['devices']}dev"] = r
+    return row
+
+
+def _cpu_rows(args, mjm, ep, pop, n: int, steps_per: int) -> dict:
+    row = {}
+    if n in (args.cpu_pops if args.cpu_pops is not None else args.pops):
+        r = time_cpu(mjm, ep, pop, os.cpu_count(), args.repeats)
+        r["steps_per_s"] = n * steps_per / r["run_s"]
+        r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
+        row["cpu"] = r
+        if args.single_thread:
+            r1 = time_cpu(mjm, ep, pop, 1, args.repeats)
+            r1["steps_per_s"] = n * steps_per / r1["run_s"]
+            row["cpu_1thread"] = r1
+    return row
+
+
+def main(argv=None) -> dict:
+    args = _parser().parse_args(argv)
     if args.cache_dir:
         jax.config.update("jax_compilation_cache_dir", args.cache_dir)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
@@ -183,27 +232,7 @@ def main(argv=None) -> dict:
         for n in sorted(set(args.pops) | set(args.cpu_pops or [])):
             pop = genome.population(jax.random.key(n), n, morph.num, cfg)
             row = {"config": config, "modules": len(morph.modules), "population": n}
-            for impl in [] if args.no_mjx or n not in args.pops else args.backends:
-                for ndev in args.devices:
-                    try:
-                        r = time_mjx(mjm, ep, pop, args.repeats, ndev, impl, cfg)
-                    except Exception as e:  # out of memory at large batches: report where it stops
-                        r = {"error": f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"}
-                    if "run_s" in r:
-                        r["steps_per_s"] = n * steps_per / r["run_s"]
-                        r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
-                        r["peak_mib"] = peak_memory()
-                    r["devices"] = ndev or jax.local_device_count()
-                    row[impl if ndev == args.devices[0] else f"{impl}_{r['devices']}dev"] = r
-            if n in (args.cpu_pops if args.cpu_pops is not None else args.pops):
-                r = time_cpu(mjm, ep, pop, os.cpu_count(), args.repeats)
-                r["steps_per_s"] = n * steps_per / r["run_s"]
-                r["s_per_generation_15s"] = r["run_s"] * 15.0 / args.seconds
-                row["cpu"] = r
-                if args.single_thread:
-                    r1 = time_cpu(mjm, ep, pop, 1, args.repeats)
-                    r1["steps_per_s"] = n * steps_per / r1["run_s"]
-                    row["cpu_1thread"] = r1
+            row |= _gpu_rows(args, mjm, ep, pop, cfg, n, steps_per) | _cpu_rows(args, mjm, ep, pop, n, steps_per)
             for impl in args.backends:
                 if impl in row and "cpu" in row and "steps_per_s" in row[impl]:
                     row[f"{impl}_over_cpu"] = row[impl]["steps_per_s"] / row["cpu"]["steps_per_s"]

@@ -44,9 +44,11 @@ class Checkpoints:
         warnings = []
         for step in reversed(self.steps()):
             try:
-                r = self.mngr.restore(
-                    step, args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore())
-                )
+                with contextlib.redirect_stderr(io.StringIO()):  # a damaged file: tensorstore's threads print tracebacks
+                    r = self.mngr.restore(
+                        step,
+                        args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()),
+                    )
                 if r.meta is None or "history" not in r.meta:
                     raise ValueError("no run metadata")
                 return step, jax.tree.map(np.asarray, r.state), r.meta, warnings

@@ -12,8 +12,8 @@ import sys
 from pathlib import Path
 
 from . import _env
-from .backends import CHOICES
 from .errors import MtranError, read_json
+from .settings import CHOICES
 
 DEFAULT_JOB = {"config": "four_legged", "ga.population": 40, "ga.generations": 50}
 PAPER = {"ga.population": 150, "ga.generations": 150, "episode.seconds": 15.0}
@@ -58,8 +58,9 @@ def _settings(args, base=None):
     pairs = {}
     if getattr(args, "paper", False):
         pairs.update(PAPER)
+    optimizer = getattr(args, "optimizer", None) or cfg["run"]["optimizer"]
     for key, opt in (
-        ("ga.population", "population"),
+        (S.population(cfg, optimizer)[0], "population"),
         ("ga.generations", "generations"),
         ("run.seed", "seed"),
         ("episode.seconds", "seconds"),
@@ -213,12 +214,65 @@ def _intended_backend(args) -> str:
     return _settings(args)["run"]["backend"]
 
 
+def _resume(args, log):
+    from . import runner
+
+    cfg = None
+    if args.set or args.settings or args.population or args.seed is not None or args.paper or args.seconds:
+        try:  # the run's own settings, with what the user changed on top (refused if it matters)
+            frozen = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
+        except (OSError, ValueError, KeyError):
+            raise MtranError(f"--resume {args.resume}: not a run folder (no readable config.json)") from None
+        cfg = _settings(args, frozen)
+    return runner.evolve(
+        resume=args.resume,
+        cfg=cfg,
+        generations=args.generations,
+        progress=not args.quiet,
+        backend=args.backend,
+        optimizer=args.optimizer,
+        log=log,
+        time_limit=args.time_limit,
+    )
+
+
+def _new_run(args, log):
+    from . import runner
+    from .morphology import load
+
+    config = DEFAULT_JOB["config"] if args.config is None else args.config
+    if args.config is None:
+        if args.population is None and not args.paper:
+            args.population = DEFAULT_JOB["ga.population"]
+        if args.generations is None and not args.paper:
+            args.generations = DEFAULT_JOB["ga.generations"]
+        print(
+            f"mtran evolve: the embedded default: {config}, population {args.population or 150}, "
+            f"{args.generations or 150} generations of 15 s episodes (about 3 minutes on a 2-core CPU); "
+            "--paper for Table I in full",
+            file=sys.stderr,
+        )
+    cfg = _settings(args)
+    load(config)  # a bad configuration fails before anything is written
+    return runner.evolve(
+        config,
+        args.out or f"runs/{Path(str(config)).stem}",
+        cfg,
+        seeds=_seeds(args.seeds) if args.seeds is not None else None,
+        backend=runner.pick_backend(args.backend or cfg["run"]["backend"], args.deterministic),
+        optimizer=args.optimizer,
+        force=args.force,
+        progress=not args.quiet,
+        log=log,
+        time_limit=args.time_limit,
+    )
+
+
 def cmd_evolve(args) -> int:
-    from . import distributed
-    from . import runner as evolve
+    from . import distributed, runner
 
     if _intended_backend(args) == "cpu":
-        evolve.cpu_only()
+        runner.cpu_only()
     _determinism(args)
     if args.distributed or distributed.requested(args.coordinator):
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
@@ -226,57 +280,7 @@ def cmd_evolve(args) -> int:
     log = (lambda s: print(s, file=sys.stderr)) if distributed.is_primary() else (lambda s: None)
     if args.time_limit is not None and not 0 < args.time_limit < float("inf"):
         raise MtranError(f"--time-limit {args.time_limit}: expected a positive number of seconds")
-    if args.resume:
-        cfg = None
-        if args.set or args.settings or args.population or args.seed is not None or args.paper or args.seconds:
-            try:  # the run's own settings, with what the user changed on top (refused if it matters)
-                frozen = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
-            except (OSError, ValueError, KeyError):
-                raise MtranError(f"--resume {args.resume}: not a run folder (no readable config.json)") from None
-            cfg = _settings(args, frozen)
-        res = evolve.evolve(
-            resume=args.resume,
-            cfg=cfg,
-            generations=args.generations,
-            progress=not args.quiet,
-            backend=args.backend,
-            optimizer=args.optimizer,
-            log=log,
-            time_limit=args.time_limit,
-        )
-    else:
-        default = args.config is None
-        config = DEFAULT_JOB["config"] if default else args.config
-        if default:
-            if args.population is None and not args.paper:
-                args.population = DEFAULT_JOB["ga.population"]
-            if args.generations is None and not args.paper:
-                args.generations = DEFAULT_JOB["ga.generations"]
-            print(
-                f"mtran evolve: the embedded default: {config}, population {args.population or 150}, "
-                f"{args.generations or 150} generations of 15 s episodes (about 3 minutes on a 2-core CPU); "
-                "--paper for Table I in full",
-                file=sys.stderr,
-            )
-        cfg = _settings(args)
-        from .morphology import load
-
-        load(config)  # a bad configuration fails before anything is written
-        out = args.out or f"runs/{Path(str(config)).stem}"
-        seeds = _seeds(args.seeds) if args.seeds is not None else None
-        backend = evolve.pick_backend(args.backend or cfg["run"]["backend"], args.deterministic)
-        res = evolve.evolve(
-            config,
-            out,
-            cfg,
-            seeds=seeds,
-            backend=backend,
-            optimizer=args.optimizer,
-            force=args.force,
-            progress=not args.quiet,
-            log=log,
-            time_limit=args.time_limit,
-        )
+    res = _resume(args, log) if args.resume else _new_run(args, log)
     if res.interrupted_at is not None:
         where = f": resume with mtran evolve --resume {res.out}" if res.out is not None else ""
         print(f"mtran evolve: stopped by a signal at generation {res.interrupted_at}{where}", file=sys.stderr)
@@ -325,7 +329,40 @@ def _common(p, settings=True):
         p.add_argument(
             "--settings", metavar="FILE", help="a JSON settings file (namespaced keys) or a shipped preset: calibrated"
         )
-        p.add_argument("--terrain", choices=["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"])
+        p.add_argument("--terrain", choices=CHOICES["physics.terrain"])
+
+
+def _evolve_parser(p) -> None:
+    p.add_argument("config", nargs="?", help="preset or file (default: the embedded default job)")
+    p.add_argument("--population", type=int)
+    p.add_argument("--generations", type=int)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--seeds", metavar="0-9", help="several runs in one batch")
+    p.add_argument("--seconds", type=float, help="episode length (paper: 15)")
+    p.add_argument("--out", metavar="DIR")
+    p.add_argument("--paper", action="store_true", help="Table I in full: 150 x 150, 15 s")
+    p.add_argument("--resume", metavar="RUN_DIR")
+    p.add_argument(
+        "--backend",
+        choices=CHOICES["run.backend"],
+        help="auto: warp on a GPU with warp-lang, else mjx on a GPU, else cpu",
+    )
+    p.add_argument(
+        "--deterministic", action="store_true", help="bitwise repeatable: auto picks mjx (XLA deterministic ops) or cpu"
+    )
+    p.add_argument("--optimizer", choices=CHOICES["run.optimizer"])
+    p.add_argument("--force", action="store_true", help="replace a run already in --out")
+    p.add_argument(
+        "--time-limit", type=float, metavar="SECONDS", help="stop, checkpointed, before passing this wall time"
+    )
+    p.add_argument("--quiet", action="store_true")
+    g = p.add_argument_group("several processes / hosts (jax.distributed; or JAX_COORDINATOR_ADDRESS etc.)")
+    g.add_argument("--distributed", action="store_true", help="join with JAX's cluster detection (Slurm, Open MPI)")
+    g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0")
+    g.add_argument("--num-processes", type=int, metavar="N")
+    g.add_argument("--process-id", type=int, metavar="I")
+    _common(p)
+    p.set_defaults(func=cmd_evolve)
 
 
 def parser() -> argparse.ArgumentParser:
@@ -355,35 +392,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--no-video", action="store_true")
     _common(p)
     p.set_defaults(func=cmd_simulate)
-    p = sub.add_parser("evolve", help="evolve a CPG network (the main job)")
-    p.add_argument("config", nargs="?", help="preset or file (default: the embedded default job)")
-    p.add_argument("--population", type=int)
-    p.add_argument("--generations", type=int)
-    p.add_argument("--seed", type=int)
-    p.add_argument("--seeds", metavar="0-9", help="several runs in one batch")
-    p.add_argument("--seconds", type=float, help="episode length (paper: 15)")
-    p.add_argument("--out", metavar="DIR")
-    p.add_argument("--paper", action="store_true", help="Table I in full: 150 x 150, 15 s")
-    p.add_argument("--resume", metavar="RUN_DIR")
-    p.add_argument(
-        "--backend", choices=list(CHOICES), help="auto: warp on a GPU with warp-lang, else mjx on a GPU, else cpu"
-    )
-    p.add_argument(
-        "--deterministic", action="store_true", help="bitwise repeatable: auto picks mjx (XLA deterministic ops) or cpu"
-    )
-    p.add_argument("--optimizer", choices=["ga", "es"])
-    p.add_argument("--force", action="store_true", help="replace a run already in --out")
-    p.add_argument(
-        "--time-limit", type=float, metavar="SECONDS", help="stop, checkpointed, before passing this wall time"
-    )
-    p.add_argument("--quiet", action="store_true")
-    g = p.add_argument_group("several processes / hosts (jax.distributed; or JAX_COORDINATOR_ADDRESS etc.)")
-    g.add_argument("--distributed", action="store_true", help="join with JAX's cluster detection (Slurm, Open MPI)")
-    g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0")
-    g.add_argument("--num-processes", type=int, metavar="N")
-    g.add_argument("--process-id", type=int, metavar="I")
-    _common(p)
-    p.set_defaults(func=cmd_evolve)
+    _evolve_parser(sub.add_parser("evolve", help="evolve a CPG network (the main job)"))
     p = sub.add_parser("compare", help="many runs in one plot and one table (run folders or a --seeds folder)")
     p.add_argument("runs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", required=True, metavar="DIR")

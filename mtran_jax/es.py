@@ -38,7 +38,7 @@ def make_config(cfg, mask) -> ESConfig:
     from .genome import bounds
 
     lo, hi = bounds(cfg)
-    pop = 1 + 2 * ((cfg["ga"]["population"] - 1) // 2)
+    pop = 1 + 2 * ((cfg["es"]["population"] - 1) // 2)
     es = cfg["es"]
     return ESConfig(pop, es["sigma"], es["learning_rate"], es["weight_scale"], lo, hi, np.asarray(mask, np.int8))
 

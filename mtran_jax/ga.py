@@ -154,3 +154,13 @@ def ask(state: GAState, cfg: GAConfig) -> Genome:
 def tell(state: GAState, population: Genome, fitness: jax.Array, cfg: GAConfig) -> GAState:
     key, k_rep = jax.random.split(state.key)
     return GAState(reproduce(k_rep, population, fitness, cfg), key)
+
+
+def migrate(state: GAState, generation: jax.Array, interval: int, migrants: int) -> GAState:
+    """Island model over the runs' leading axis: every ``interval`` generations each run (island)
+    replaces its last ``migrants`` individuals by the best ``migrants`` of the previous island (a ring)."""
+    pop = state.population  # survivors first, best first
+    best = jax.tree.map(lambda x: jnp.roll(x[:, :migrants], 1, axis=0), pop)
+    moved = jax.tree.map(lambda x, b: x.at[:, -migrants:].set(b), pop, best)
+    now = (generation % interval) == 0
+    return state._replace(population=jax.tree.map(lambda a, b: jnp.where(now, a, b), moved, pop))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 
 from .errors import MtranError
-from .settings import Settings, control_steps, substeps
+from .settings import Settings, control_steps, population, substeps
 
 
 def host_bytes_per_individual(num: int, cfg: Settings) -> int:
@@ -24,13 +24,14 @@ def physical_bytes() -> int | None:
         return None
 
 
-def check(num: int, cfg: Settings, runs: int) -> None:
+def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
     """Refuse a population whose host arrays would not fit in this machine's memory (the estimate
     and the memory in the message)."""
-    n = cfg["ga"]["population"] * runs
+    key, pop = population(cfg, optimizer)
+    n = pop * runs
     need, have = n * host_bytes_per_individual(num, cfg), physical_bytes()
     if have is not None and need > 0.8 * have:
         raise MtranError(
-            f"setting ga.population: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
-            f"this machine has {have / 2**30:,.1f} GiB: lower ga.population (or the number of seeds)"
+            f"setting {key}: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
+            f"this machine has {have / 2**30:,.1f} GiB: lower {key} (or the number of seeds)"
         )

@@ -252,33 +252,20 @@ def _terrain(cfg: Settings) -> list[str]:
     return out
 
 
-def build_xml(
-    morph: Morphology, cfg: Settings | None = None, lift: float | None = None, connection_sensors: bool = True
-) -> str:
-    """The MJCF text of a configuration.
-
-    ``lift``: None rests the robot on the ground in its posture (an ``init`` keyframe).
-    ``connection_sensors``: a force and a torque sensor at every rigid connection (analysis;
-    the evaluators leave them out, they cost a post-constraint pass each step).
-    The first sensor is always ``com``, the robot's centre of mass.
-    """
-    cfg = cfg or defaults()
-    w = _Writer(morph, cfg)
-    phy, mot = cfg["physics"], cfg["motor"]
-    robot_mask = (3, 3) if phy["module_collision"] else (2, 1)
-    root = tree_root(morph, phy["root"])
+def check_depth(morph: Morphology, root: int, how: str) -> None:
+    """Refuse a body tree deeper than MuJoCo's XML parser nests (with the depth the centre root gives)."""
     depth = _height(_adjacency(_spanning_tree(morph)[0]), root)
     if depth > MAX_DEPTH:
         centre = _height(_adjacency(_spanning_tree(morph)[0]), tree_root(morph, "centre"))
-        hint = f"; --set physics.root=centre makes it {centre}" if centre < depth and phy["root"] != "centre" else ""
+        hint = f"; --set physics.root=centre makes it {centre}" if centre < depth and how != "centre" else ""
         raise ConfigurationError(
             f"{morph.name}: its body tree is {depth} bodies deep from its root, over the {MAX_DEPTH} that MuJoCo's "
             f"XML parser nests{hint}"
         )
-    w.body(root, None, "    ", None, None)
-    if len(w.visited) != morph.num + len(morph.modules):
-        raise ConfigurationError(f"{morph.name}: structure falls apart (tree did not reach every block)")
-    body_xml = w.lines
+
+
+def _parts(morph: Morphology, w: _Writer, mot, root: int, connection_sensors: bool) -> tuple[list, list, list, list]:
+    """(actuators, contact excludes, loop welds, sensors) as MJCF lines."""
     ts, w0, lim = mot["stall_torque"], mot["no_load_speed"], mot["ctrl_limit"]
     actuators = [
         f'    <general name="{jn}" joint="{jn}" gaintype="fixed" gainprm="{ts:.6g}" biastype="affine" '
@@ -297,11 +284,14 @@ def build_xml(
     sensors += [f'    <actuatorfrc name="{jn}_force" actuator="{jn}"/>' for jn in morph.joint_names()]
     for s in w.sites if connection_sensors else []:
         sensors += [f'    <force name="{s}_force" site="{s}"/>', f'    <torque name="{s}_torque" site="{s}"/>']
-    verts = _d_shape(w.h)
+    return actuators, excludes, equality, sensors
+
+
+def _head(phy, robot_mask, verts) -> list[str]:
+    """The MJCF from the model tag to the open worldbody: options, defaults, assets, light."""
     integ = {"euler": "Euler", "implicitfast": "implicitfast", "rk4": "RK4", "implicit": "implicit"}[phy["integrator"]]
     solver = {"newton": "Newton", "cg": "CG"}[phy["solver"]]
-    xml = [
-        f"<mujoco model={quoteattr(morph.name)}>",
+    return [
         '  <compiler angle="radian" autolimits="true"/>',
         f'  <option timestep="{phy["timestep"]:.6g}" integrator="{integ}" solver="{solver}" '
         f'iterations="{phy["iterations"]}" ls_iterations="{phy["ls_iterations"]}" cone="pyramidal"/>',
@@ -321,18 +311,36 @@ def build_xml(
         "  </asset>",
         "  <worldbody>",
         '    <light pos="0 -1 3" dir="0 0.3 -1" directional="true"/>',
-        *("    " + t for t in _terrain(cfg)),
-        *body_xml,
-        "  </worldbody>",
-        "  <contact>",
-        *excludes,
-        "  </contact>",
     ]
+
+
+def build_xml(
+    morph: Morphology, cfg: Settings | None = None, lift: float | None = None, connection_sensors: bool = True
+) -> str:
+    """The MJCF text of a configuration.
+
+    ``lift``: None rests the robot on the ground in its posture (an ``init`` keyframe).
+    ``connection_sensors``: a force and a torque sensor at every rigid connection (analysis;
+    the evaluators leave them out, they cost a post-constraint pass each step).
+    The first sensor is always ``com``, the robot's centre of mass.
+    """
+    cfg = cfg or defaults()
+    w = _Writer(morph, cfg)
+    phy = cfg["physics"]
+    root = tree_root(morph, phy["root"])
+    check_depth(morph, root, phy["root"])
+    w.body(root, None, "    ", None, None)
+    if len(w.visited) != morph.num + len(morph.modules):
+        raise ConfigurationError(f"{morph.name}: structure falls apart (tree did not reach every block)")
+    actuators, excludes, equality, sensors = _parts(morph, w, cfg["motor"], root, connection_sensors)
+    xml = [f"<mujoco model={quoteattr(morph.name)}>"]
+    xml += _head(phy, (3, 3) if phy["module_collision"] else (2, 1), _d_shape(w.h))
+    xml += [*("    " + t for t in _terrain(cfg)), *w.lines, "  </worldbody>"]
+    xml += ["  <contact>", *excludes, "  </contact>"]
     if equality:
         xml += ["  <equality>", *equality, "  </equality>"]
     xml += ["  <actuator>", *actuators, "  </actuator>"]
-    xml += ["  <sensor>", *sensors, "  </sensor>"]
-    xml.append("</mujoco>")
+    xml += ["  <sensor>", *sensors, "  </sensor>", "</mujoco>"]
     text = "\n".join(xml)
     text = text.replace('<geom name="floor" class="ground"', '<geom name="floor" class="ground" material="grid"', 1)
     if lift is None:

@@ -244,8 +244,7 @@ def _connected(n_modules: int, connections) -> list[int]:
     return sorted(seen)
 
 
-def parse(data: Any, source: str = "configuration") -> Morphology:
-    """Validates a configuration (already decoded JSON) into a Morphology."""
+def _check_top(data: Any, source: str) -> None:
     if not isinstance(data, dict):
         raise _err(source, "expected a JSON object with a 'modules' list")
     unknown = set(data) - _TOP_KEYS
@@ -260,7 +259,10 @@ def parse(data: Any, source: str = "configuration") -> Morphology:
     for key in ("name", "description"):
         if key in data and not isinstance(data[key], str):
             raise _err(source, f"'{key}' must be text, got {type(data[key]).__name__}")
-    modules = tuple(_parse_module(i, d) for i, d in enumerate(data["modules"]))
+
+
+def _names_and_cells(modules: tuple) -> dict[str, int]:
+    """Module name -> index; refuses a name used twice and two blocks in one cell."""
     names: dict[str, int] = {}
     cells: dict[tuple, str] = {}
     for i, m in enumerate(modules):
@@ -271,45 +273,61 @@ def parse(data: Any, source: str = "configuration") -> Morphology:
             if cell in cells:
                 raise _err(f"module {i} ({m.name}) {kind}", f"two blocks in cell {list(cell)} (also {cells[cell]})")
             cells[cell] = f"{m.name}.{kind}"
-    inferred = infer_connections(modules)
+    return names
+
+
+def _explicit_connections(data: list, modules: tuple, names: dict[str, int], source: str) -> tuple:
+    if not isinstance(data, list):
+        raise _err(source, "'connections' must be a list of {active: name, passive: name}")
+    conns = []
+    for k, c in enumerate(data):
+        where = f"connection {k}"
+        if not isinstance(c, dict) or set(c) != {"active", "passive"}:
+            raise _err(where, f"expected {{'active': module, 'passive': module}}, got {c!r}")
+        for key in ("active", "passive"):
+            if not isinstance(c[key], str) or c[key] not in names:
+                raise _err(where, f"unknown module {str(c[key])[:40]!r} (a module's name)")
+        conn = Connection(names[c["active"]], names[c["passive"]])
+        _check_connection(modules, conn, where)
+        conns.append(conn)
+    return tuple(sorted(set(conns), key=lambda c: (c.active, c.passive)))
+
+
+def _mirror(data: Any, n_modules: int, source: str) -> tuple:
+    if not isinstance(data, list):
+        raise _err(source, f"'mirror' must be a list of CPG index pairs, got {type(data).__name__}")
+    mirror = []
+    for k, pair in enumerate(data):
+        if (
+            not isinstance(pair, list)
+            or len(pair) != 2
+            or not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 2 * n_modules for x in pair)
+        ):
+            raise _err(f"mirror {k}", f"expected two CPG indices in [0, {2 * n_modules}), got {pair!r}")
+        mirror.append(tuple(pair))
+    return tuple(mirror)
+
+
+def parse(data: Any, source: str = "configuration") -> Morphology:
+    """Validates a configuration (already decoded JSON) into a Morphology."""
+    _check_top(data, source)
+    modules = tuple(_parse_module(i, d) for i, d in enumerate(data["modules"]))
+    names = _names_and_cells(modules)
+    inferred = tuple(infer_connections(modules))  # refuses faces that would mate wrongly, listed or not
     if "connections" in data:
-        conns = []
-        if not isinstance(data["connections"], list):
-            raise _err(source, "'connections' must be a list of {active: name, passive: name}")
-        for k, c in enumerate(data["connections"]):
-            where = f"connection {k}"
-            if not isinstance(c, dict) or set(c) != {"active", "passive"}:
-                raise _err(where, f"expected {{'active': module, 'passive': module}}, got {c!r}")
-            for key in ("active", "passive"):
-                if not isinstance(c[key], str) or c[key] not in names:
-                    raise _err(where, f"unknown module {str(c[key])[:40]!r} (a module's name)")
-            conn = Connection(names[c["active"]], names[c["passive"]])
-            _check_connection(modules, conn, where)
-            conns.append(conn)
-        connections = tuple(sorted(set(conns), key=lambda c: (c.active, c.passive)))
+        connections = _explicit_connections(data["connections"], modules, names, source)
     else:
-        connections = tuple(inferred)
+        connections = inferred
     reached = _connected(len(modules), connections)
     if len(reached) != len(modules):
         lost = [modules[i].name for i in range(len(modules)) if i not in reached]
         raise _err(source, f"structure falls apart: {', '.join(lost[:4])} not connected to {modules[0].name}")
-    mirror = []
-    if not isinstance(data.get("mirror", []), list):
-        raise _err(source, f"'mirror' must be a list of CPG index pairs, got {type(data['mirror']).__name__}")
-    for k, pair in enumerate(data.get("mirror", [])):
-        if (
-            not isinstance(pair, list)
-            or len(pair) != 2
-            or not all(isinstance(x, int) and not isinstance(x, bool) and 0 <= x < 2 * len(modules) for x in pair)
-        ):
-            raise _err(f"mirror {k}", f"expected two CPG indices in [0, {2 * len(modules)}), got {pair!r}")
-        mirror.append(tuple(pair))
     return Morphology(
         name=str(data.get("name", source)),
         description=str(data.get("description", "")),
         modules=modules,
         connections=connections,
-        mirror=tuple(mirror),
+        mirror=_mirror(data.get("mirror", []), len(modules), source),
         notes=str(data.get("notes", "")),
     )
 

@@ -1,6 +1,9 @@
-"""The optimizers behind one interface: ``init(key)``, ``ask(state)``, ``tell(state, pop, fitness)``.
+"""The optimizers behind one interface: ``init(key)``, ``ask(state)``, ``tell(state, pop, fitness)``
+per run (vmapped over runs by the loop), and the capabilities an optimizer declares: ``migrate``
+(the island model over the runs' axis; None where it has no population to exchange).
 
-``ga`` is the paper's GA (§III-D); ``es`` an OpenAI-ES with optax, for comparison.
+``ga`` is the paper's GA (§III-D); ``es`` an OpenAI-ES with optax, for comparison. The loop keeps the
+best-so-far and applies the stop rule for every optimizer alike.
 """
 
 from __future__ import annotations
@@ -20,9 +23,10 @@ from .morphology import Morphology
 class Optimizer(NamedTuple):
     name: str
     population: int
-    init: Callable[[Any], Any]
-    ask: Callable[[Any], Any]
-    tell: Callable[[Any, Any, Any], Any]
+    init: Callable[[Any], Any]  # key -> state
+    ask: Callable[[Any], Any]  # state -> population (Genome) to evaluate
+    tell: Callable[[Any, Any, Any], Any]  # state, population, fitness -> state
+    migrate: Callable[[Any, Any, int, int], Any] | None = None  # states of all runs, generation, interval, migrants
 
 
 def network_mask(morph: Morphology, network: str) -> np.ndarray:
@@ -57,4 +61,5 @@ def make(name: str, cfg, morph: Morphology) -> Optimizer:
         functools.partial(mod.init, cfg=c),
         functools.partial(mod.ask, cfg=c),
         functools.partial(mod.tell, cfg=c),
+        getattr(mod, "migrate", None),
     )

@@ -191,8 +191,11 @@ class MjxBackend:
         from . import cpg as C
         from .simulate import Trajectory
 
-        episode = make_episode_fn(self.mjm, self.ep, self.impl, 1, self.sizes, record=True)
-        m, _, s = jax.device_get(jax.jit(jax.vmap(episode))(jax.tree.map(lambda x: jnp.asarray(x)[None], genome)))
+        if getattr(self, "_recorder", None) is None:  # built and compiled once per backend object
+            episode = make_episode_fn(self.mjm, self.ep, self.impl, 1, self.sizes, record=True)
+            self._recorder = (episode, jax.jit(jax.vmap(episode)))
+        episode, run = self._recorder
+        m, _, s = jax.device_get(run(jax.tree.map(lambda x: jnp.asarray(x)[None], genome)))
         m, s = jax.tree.map(lambda x: np.asarray(x[0]), (m, s))
         ep, T = self.ep, self.ep.n_ctrl
         qpos = s.qpos.astype(np.float64)

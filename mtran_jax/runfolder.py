@@ -75,8 +75,11 @@ def claim(out: Path) -> Lock:
     if out.exists() and not out.is_dir():
         raise MtranError(f"output folder {out}: a file, not a folder")
     try:
+        made = not out.exists()
         out.mkdir(parents=True, exist_ok=True)
-        return Lock(out)
+        lock = Lock(out)
+        lock.made = made  # a start that fails before writing anything removes the folder it made
+        return lock
     except OSError as e:
         raise MtranError(f"output folder {out}: not writable ({e.strerror})") from None
 
@@ -127,3 +130,5 @@ class Lock:
         if getattr(self, "held", False):
             self.path.unlink(missing_ok=True)
             self.held = False
+            if getattr(self, "made", False) and not any(self.path.parent.iterdir()):
+                self.path.parent.rmdir()  # made by this start and still empty: leave nothing behind

@@ -14,12 +14,12 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .backends import CHOICES
+from .backends import CHOICES as BACKENDS
 from .errors import MtranError, decode_json, read_json
 
 Settings = dict[str, dict[str, Any]]
 
-_CHOICES = {
+CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
     "physics.integrator": ("euler", "implicitfast", "rk4", "implicit"),
     "physics.solver": ("newton", "cg"),
     "physics.collision": ("mesh", "box"),
@@ -28,7 +28,7 @@ _CHOICES = {
     "episode.heading": ("free", "fixed"),
     "ga.network": ("global", "local"),
     "run.optimizer": ("ga", "es"),
-    "run.backend": CHOICES,
+    "run.backend": BACKENDS,
 }
 
 
@@ -71,8 +71,8 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
     if not isinstance(value, str | int | float):
         raise MtranError(f"setting {key}: expected a word, got {type(value).__name__}")
     value = str(value)
-    if key in _CHOICES and value not in _CHOICES[key]:
-        raise MtranError(f"setting {key}: {value!r} is not one of {', '.join(_CHOICES[key])}")
+    if key in CHOICES and value not in CHOICES[key]:
+        raise MtranError(f"setting {key}: {value!r} is not one of {', '.join(CHOICES[key])}")
     return value
 
 
@@ -153,87 +153,117 @@ def load(path: str | Path | None = None, saved: Settings | None = None) -> Setti
     return override(saved, {}) if saved is not None else defaults()
 
 
-def validate(tree: Settings) -> None:
-    """Refuses impossible values with a line naming the key."""
-    ga = tree["ga"]
-    checks = [
-        (ga["population"] >= 4, "ga.population", "must be at least 4"),
-        (0.0 < ga["s_rate"] < 1.0, "ga.s_rate", "must be in (0, 1)"),
-        (0.0 <= ga["m_rate"] <= 1.0, "ga.m_rate", "must be in [0, 1]"),
-        (0.0 <= ga["weight_mutation"] <= 1.0, "ga.weight_mutation", "must be in [0, 1]"),
-        (ga["init_sigma"] >= 0.0, "ga.init_sigma", "must not be negative"),
-        (ga["crossover_points"] >= 1, "ga.crossover_points", "must be at least 1"),
-        (ga["generations"] >= 1, "ga.generations", "must be at least 1"),
-        (ga["stop_window"] >= 2, "ga.stop_window", "must be at least 2"),
-        (ga["stop_tolerance"] >= 0.0, "ga.stop_tolerance", "must not be negative"),
-        (tree["physics"]["timestep"] > 0, "physics.timestep", "must be positive"),
-        (tree["episode"]["seconds"] > 0, "episode.seconds", "must be positive"),
-        (tree["episode"]["control_dt"] > 0, "episode.control_dt", "must be positive"),
-        (tree["cpg"]["tau"] > 0 and tree["cpg"]["tau_prime"] > 0, "cpg.tau", "must be positive"),
-        (tree["motor"]["no_load_speed"] > 0, "motor.no_load_speed", "must be positive"),
-        (tree["motor"]["armature"] >= 0, "motor.armature", "must not be negative"),
-        (tree["motor"]["stall_torque"] > 0, "motor.stall_torque", "must be positive"),
-        (tree["motor"]["ctrl_limit"] > 0, "motor.ctrl_limit", "must be positive"),
-        (tree["motor"]["servo_kp"] >= 0 and tree["motor"]["servo_kd"] >= 0, "motor.servo_kp", "must not be negative"),
-        (tree["module"]["pitch"] > 0, "module.pitch", "must be positive"),
-        (0 <= tree["module"]["shrink"] < tree["module"]["pitch"] / 4, "module.shrink", "must be in [0, pitch / 4)"),
-        (
-            min(tree["module"][k] for k in ("mass_active", "mass_passive", "mass_link")) > 0,
-            "module.mass_active",
-            "every module mass must be positive",
-        ),
-        (tree["physics"]["friction"] >= 0, "physics.friction", "must not be negative"),
-        (tree["physics"]["ls_iterations"] >= 1, "physics.ls_iterations", "must be at least 1"),
-        (tree["episode"]["com_height_limit"] > 0, "episode.com_height_limit", "must be positive"),
-        (tree["episode"]["speed_limit"] > 0, "episode.speed_limit", "must be positive"),
-        (tree["run"]["keep_checkpoints"] >= 1, "run.keep_checkpoints", "must be at least 1 (a run resumes from one)"),
-        (
-            tree["es"]["sigma"] > 0 and tree["es"]["learning_rate"] > 0,
-            "es.sigma",
-            "and es.learning_rate must be positive",
-        ),
-        (tree["undx"]["alpha"] >= 0 and tree["undx"]["beta"] >= 0, "undx.alpha", "and undx.beta must not be negative"),
-        (tree["motor"]["damping"] >= 0, "motor.damping", "must not be negative"),
-        (tree["motor"]["frictionloss"] >= 0, "motor.frictionloss", "must not be negative"),
-        (tree["physics"]["iterations"] >= 1, "physics.iterations", "must be at least 1"),
-        (tree["physics"]["unroll"] >= 1, "physics.unroll", "must be at least 1"),
-        (tree["physics"]["contacts"] >= 0, "physics.contacts", "must not be negative (0: from the structure)"),
-        (tree["physics"]["rows"] >= 0, "physics.rows", "must not be negative (0: from the structure)"),
-        (tree["run"]["runs"] >= 1, "run.runs", "must be at least 1"),
-        (tree["run"]["checkpoint_every"] >= 1, "run.checkpoint_every", "must be at least 1"),
-        (tree["run"]["devices"] >= 0, "run.devices", "must not be negative (0: all local devices)"),
-        (tree["island"]["interval"] >= 0, "island.interval", "must not be negative (0: no migration)"),
-        (tree["island"]["migrants"] >= 0, "island.migrants", "must not be negative"),
+_POSITIVE = (lambda v: v > 0, "must be positive")
+_NOT_NEGATIVE = (lambda v: v >= 0, "must not be negative")
+
+
+def _at_least(n: int, why: str = "") -> tuple:
+    return (lambda v: v >= n, f"must be at least {n}{why}")
+
+
+def _unit(lo_open: bool = False, hi_open: bool = False) -> tuple:
+    text = f"must be in {'(' if lo_open else '['}0, 1{')' if hi_open else ']'}"
+    return (lambda v: (v > 0 if lo_open else v >= 0) and (v < 1 if hi_open else v <= 1), text)
+
+
+# the range of every numeric setting that has one: key -> (test, what the test asks)
+RANGES = {
+    "ga.population": _at_least(4),
+    "es.population": _at_least(3, " (the mean and one antithetic pair)"),
+    "ga.s_rate": _unit(lo_open=True, hi_open=True),
+    "ga.m_rate": _unit(),
+    "ga.weight_mutation": _unit(),
+    "ga.init_sigma": _NOT_NEGATIVE,
+    "ga.crossover_points": _at_least(1),
+    "ga.generations": _at_least(1),
+    "ga.stop_window": _at_least(2),
+    "ga.stop_tolerance": _NOT_NEGATIVE,
+    "physics.timestep": _POSITIVE,
+    "episode.seconds": _POSITIVE,
+    "episode.control_dt": _POSITIVE,
+    "cpg.tau": _POSITIVE,
+    "cpg.tau_prime": _POSITIVE,
+    "motor.no_load_speed": _POSITIVE,
+    "motor.armature": _NOT_NEGATIVE,
+    "motor.stall_torque": _POSITIVE,
+    "motor.ctrl_limit": _POSITIVE,
+    "motor.servo_kp": _NOT_NEGATIVE,
+    "motor.servo_kd": _NOT_NEGATIVE,
+    "motor.damping": _NOT_NEGATIVE,
+    "motor.frictionloss": _NOT_NEGATIVE,
+    "module.pitch": _POSITIVE,
+    "module.mass_active": _POSITIVE,
+    "module.mass_passive": _POSITIVE,
+    "module.mass_link": _POSITIVE,
+    "physics.friction": _NOT_NEGATIVE,
+    "physics.iterations": _at_least(1),
+    "physics.ls_iterations": _at_least(1),
+    "physics.unroll": _at_least(1),
+    "physics.contacts": (lambda v: v >= 0, "must not be negative (0: from the structure)"),
+    "physics.rows": (lambda v: v >= 0, "must not be negative (0: from the structure)"),
+    "episode.com_height_limit": _POSITIVE,
+    "episode.speed_limit": _POSITIVE,
+    "es.sigma": _POSITIVE,
+    "es.learning_rate": _POSITIVE,
+    "undx.alpha": _NOT_NEGATIVE,
+    "undx.beta": _NOT_NEGATIVE,
+    "run.keep_checkpoints": _at_least(1, " (a run resumes from one)"),
+    "run.runs": _at_least(1),
+    "run.checkpoint_every": _at_least(1),
+    "run.devices": (lambda v: v >= 0, "must not be negative (0: all local devices)"),
+    "island.interval": (lambda v: v >= 0, "must not be negative (0: no migration)"),
+    "island.migrants": _NOT_NEGATIVE,
+}
+
+
+def _relations(tree: Settings) -> list[tuple[bool, str, str]]:
+    """Rules between settings: (holds, key, what it asks)."""
+    ga, ep, dt = tree["ga"], tree["episode"], tree["physics"]["timestep"]
+    steps = ep["control_dt"] / dt
+    return [
+        (tree["module"]["shrink"] >= 0, "module.shrink", "must not be negative"),
+        (tree["module"]["shrink"] < tree["module"]["pitch"] / 4, "module.shrink", "must be under module.pitch / 4"),
         (  # migration on: the migrants replace the last children, so they must be fewer than the survivors
             tree["island"]["interval"] == 0 or tree["island"]["migrants"] < survivors(tree),
             "island.migrants",
             f"must be under the survivors ({survivors(tree)}) when island.interval > 0",
         ),
+        (
+            ga["population"] - survivors(tree) >= 1,
+            "ga.population",
+            f"{ga['population']} leaves no place for children with ga.s_rate={ga['s_rate']}",
+        ),
+        (dt <= ep["control_dt"], "physics.timestep", "must be at most episode.control_dt (one step per control step)"),
+        (
+            control_steps(tree) >= 1,
+            "episode.seconds",
+            f"{ep['seconds']} s is under one control step (episode.control_dt = {ep['control_dt']} s)",
+        ),
+        (steps <= 1000, "physics.timestep", f"{steps:.3g} physics steps per control step (at most 1000)"),
+        (
+            abs(steps - round(steps)) <= 1e-6,
+            "physics.timestep",
+            f"must divide episode.control_dt ({ep['control_dt']}) into whole substeps",
+        ),
     ]
-    for ok, key, why in checks:
+
+
+def validate(tree: Settings) -> None:
+    """Refuses impossible values with a line naming the key: each setting's range, then the rules
+    between settings."""
+    for key, (ok, why) in RANGES.items():
+        ns, k = key.split(".")
+        if not ok(tree[ns][k]):
+            raise MtranError(f"setting {key}: {why}")
+    for ok, key, why in _relations(tree):
         if not ok:
             raise MtranError(f"setting {key}: {why}")
-    if ga["population"] - survivors(tree) < 1:
-        raise MtranError(
-            f"setting ga.population: {ga['population']} leaves no place for children with ga.s_rate={ga['s_rate']}"
-        )
-    if tree["physics"]["timestep"] > tree["episode"]["control_dt"]:
-        raise MtranError(
-            "setting physics.timestep: must be at most episode.control_dt (one physics step per control step)"
-        )
-    if control_steps(tree) < 1:
-        raise MtranError(
-            f"setting episode.seconds: {tree['episode']['seconds']} s is under one control step "
-            f"(episode.control_dt = {tree['episode']['control_dt']} s)"
-        )
-    steps = tree["episode"]["control_dt"] / tree["physics"]["timestep"]
-    if steps > 1000:
-        raise MtranError(f"setting physics.timestep: {steps:.3g} physics steps per control step (at most 1000)")
-    if abs(steps - round(steps)) > 1e-6:
-        raise MtranError(
-            "setting physics.timestep: must divide episode.control_dt "
-            f"({tree['episode']['control_dt']}) into whole substeps"
-        )
+
+
+def population(tree: Settings, optimizer: str) -> tuple[str, int]:
+    """(the setting, its value): the population of ``optimizer`` (each optimizer has its own)."""
+    key = "es.population" if optimizer == "es" else "ga.population"
+    return key, tree[key.split(".")[0]]["population"]
 
 
 def survivors(tree: Settings) -> int:

@@ -56,6 +56,53 @@ def _connection_force(m: mujoco.MjModel, d: mujoco.MjData) -> float:
     return best
 
 
+class _Recording:
+    """The per-control-step samples of one episode."""
+
+    def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, com0: np.ndarray):
+        T, num = ep.n_ctrl, ep.num
+        self.rec = {k: np.zeros((T, num)) for k in ("angles", "velocity", "output", "coupling", "torque")}
+        self.qpos, self.com, self.path = np.zeros((T, mjm.nq)), np.zeros((T + 1, 3)), np.zeros((T + 1, 2))
+        self.force = np.zeros(T)
+        self.com[0], self.path[0] = com0, com0[:2]
+
+    def store(self, t: int, mjm, d, ep: E.Episode, c: np.ndarray, valid: bool) -> None:
+        self.com[t + 1] = c
+        self.path[t + 1] = c[:2] if valid else self.path[t]  # a failed individual's path stops
+        self.qpos[t] = d.qpos
+        self.rec["angles"][t] = d.qpos[ep.qadr]
+        self.rec["velocity"][t] = d.qvel[ep.dadr]
+        self.rec["torque"][t] = d.actuator_force
+        self.force[t] = _connection_force(mjm, d)
+
+    def trajectory(self, control_dt: float) -> Trajectory:
+        r, T = self.rec, len(self.force)
+        return Trajectory(
+            np.arange(1, T + 1) * control_dt,
+            self.qpos,
+            r["angles"],
+            r["velocity"],
+            r["output"],
+            r["coupling"],
+            self.com,
+            r["torque"],
+            self.force,
+        )
+
+
+def _substeps(mjm, d, ep: E.Episode, ctrl: Callable[[], np.ndarray], push, loss: float) -> float:
+    """The physics steps of one control step; returns the loss integral so far (eq. 7's loss)."""
+    d.qacc_warmstart[:] = 0.0  # each control step starts the solver cold, as on every backend
+    for _ in range(ep.n_sub):
+        d.ctrl[:] = ctrl()
+        if push is not None:
+            push(d.time, d)
+        omega = d.qvel[ep.dadr].copy()
+        mujoco.mj_step(mjm, d)
+        loss += E.power(ep, d.sensordata, omega, np)
+    return loss
+
+
 def run(
     mjm: mujoco.MjModel,
     ep: E.Episode,
@@ -70,71 +117,36 @@ def run(
     from .cpu_backend import host, start_state
 
     d, state0 = start_state(mjm)
-    h = host(ep)
-    law = servo(ep)
-    num = ep.num
+    h, law, num, cpu = host(ep), servo(ep), ep.num, jax.devices("cpu")[0]
     if genome is None:
         genome = Genome(jnp.zeros((num, num), jnp.int8), jnp.zeros((num, 4), jnp.float32))
     g = jax.tree.map(lambda x: jnp.asarray(x)[None], genome)  # a batch of one, as the cpu backend steps it
-    cpu = jax.devices("cpu")[0]
     with jax.default_device(cpu):
         carry = h.start(g)
-    T = ep.n_ctrl
-    rec = {k: np.zeros((T, num)) for k in ("angles", "velocity", "output", "coupling", "torque")}
-    qpos, com = np.zeros((T, mjm.nq)), np.zeros((T + 1, 3))
-    path = np.zeros((T + 1, 2))
-    force = np.zeros(T)
-    com[0] = d.sensordata[ep.com_adr : ep.com_adr + 3]
-    path[0] = com[0, :2]
+    rec = _Recording(mjm, ep, d.sensordata[ep.com_adr : ep.com_adr + 3])
     loss, valid = 0.0, True
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    for t in range(T):
-        angles = d.qpos[ep.qadr].copy()
+    for t in range(ep.n_ctrl):
         with jax.default_device(cpu):
-            carry, out = h.control(g, carry, angles[None].astype(np.float32), t)
+            carry, out = h.control(g, carry, d.qpos[ep.qadr][None].astype(np.float32), t)
         out = np.asarray(out[0], np.float64)
         valid = valid and bool(carry.valid[0])
         feed = jnp.matmul(genome.weights.astype(jnp.float32), carry.cpg[0, :, 0], precision="highest")
-        rec["coupling"][t] = np.asarray(C.coupling(feed, num))  # s1 of eq (3)
-        rec["output"][t] = out
-        d.qacc_warmstart[:] = 0.0  # each control step starts the solver cold, as on every backend
-        for _ in range(ep.n_sub):
-            d.ctrl[:] = (
-                out if playback is None else law(playback[min(t, len(playback) - 1)], d.qpos[ep.qadr], d.qvel[ep.dadr])
-            )
-            if push is not None:
-                push(d.time, d)
-            omega = d.qvel[ep.dadr].copy()
-            mujoco.mj_step(mjm, d)
-            loss += E.power(ep, d.sensordata, omega, np)
+        rec.rec["coupling"][t] = np.asarray(C.coupling(feed, num))  # s1 of eq (3)
+        rec.rec["output"][t] = out
+        target = None if playback is None else playback[min(t, len(playback) - 1)]
+        ctrl = (lambda o=out: o) if target is None else (lambda x=target: law(x, d.qpos[ep.qadr], d.qvel[ep.dadr]))
+        loss = _substeps(mjm, d, ep, ctrl, push, loss)
         c = d.sensordata[ep.com_adr : ep.com_adr + 3].copy()
         valid = valid and bool(E.within_bounds(ep, d.qpos, d.qvel, c, np))
-        com[t + 1] = c
-        path[t + 1] = c[:2] if valid else path[t]
-        qpos[t] = d.qpos
-        rec["angles"][t] = d.qpos[ep.qadr]
-        rec["velocity"][t] = d.qvel[ep.dadr]
-        rec["torque"][t] = d.actuator_force
-        force[t] = _connection_force(mjm, d)
+        rec.store(t, mjm, d, ep, c, valid)
         if not valid:  # a failed individual idles at the start state
-            mujoco.mj_setState(mjm, d, state0, spec)
+            mujoco.mj_setState(mjm, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
         carry = carry._replace(valid=jnp.asarray([valid]))
     carry = carry._replace(loss=jnp.asarray([loss], jnp.float32), valid=jnp.asarray([valid]))
     with jax.default_device(cpu):
-        metrics = jax.tree.map(lambda x: x[0], h.finish(jnp.asarray(path[None], jnp.float32), carry))
+        metrics = jax.tree.map(lambda x: x[0], h.finish(jnp.asarray(rec.path[None], jnp.float32), carry))
     if playback is not None:  # no CPG drives the joints: the frequency of the joint motion instead
-        half = rec["angles"][T // 2 :]
+        half = rec.rec["angles"][ep.n_ctrl // 2 :]
         freq = np.mean([analysis.frequency(half[:, j], ep.control_dt) for j in range(num)])
         metrics = metrics._replace(frequency=jnp.float32(freq))
-    traj = Trajectory(
-        np.arange(1, T + 1) * ep.control_dt,
-        qpos,
-        rec["angles"],
-        rec["velocity"],
-        rec["output"],
-        rec["coupling"],
-        com,
-        rec["torque"],
-        force,
-    )
-    return jax.tree.map(np.asarray, metrics), traj
+    return jax.tree.map(np.asarray, metrics), rec.trajectory(ep.control_dt)

@@ -6,7 +6,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mtran_jax import backends, episode, fidelity, genome, mjcf, runner, settings, simulate
+from mtran_jax import backends, callbacks, episode, fidelity, genome, mjcf, runner, settings, simulate
 from mtran_jax.errors import MtranError
 from mtran_jax.rollout import MjxBackend, Sizes
 
@@ -64,6 +64,7 @@ def tiny_warp(two_module):
     return mjm, ep, genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)
 
 
+@pytest.mark.slow
 def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp, mjx_evaluate):
     mjm, ep, pop = tiny_warp
     out = {"mjx": jax.device_get(mjx_evaluate(pop))}  # the program the rollout tests compiled
@@ -78,16 +79,18 @@ def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp, mjx_eval
     np.testing.assert_allclose(np.asarray(out["warp"].loss), np.asarray(out["cpu"].loss), rtol=0.01)
 
 
+@pytest.mark.slow
 def test_warp_overflow_is_detected_and_reported(tiny_warp):
     mjm, ep, pop = tiny_warp
     _, n = MjxBackend(mjm, ep, impl="warp", sizes=Sizes(1, 4)).evaluate_with_overflow(pop)
     assert int(n) == 8  # one contact per world: every individual lost contacts
     _, n = MjxBackend(mjm, ep, impl="warp").evaluate_with_overflow(pop)
     assert int(n) == 0  # the sizes from the structure suffice
-    line = runner._overflow_line(8, 3, Sizes(1, 4))
+    line = callbacks.overflow_line(8, 3, Sizes(1, 4))
     assert "physics.contacts" in line and "\n" not in line
 
 
+@pytest.mark.slow
 def test_warp_evolution_reports_overflow_and_resumes(tmp_path, tiny_warp):
     cfg = settings.override(
         settings.defaults(), {"episode.seconds": 0.3, "ga.population": 8, "ga.generations": 2, "physics.contacts": 1}
@@ -110,4 +113,18 @@ def test_backend_choice_and_determinism_policy():
         backends.pick("warp", deterministic=True)
     with pytest.raises(MtranError, match="not one of"):
         backends.pick("vortex")
-    assert "warp" in settings._CHOICES["run.backend"]
+    assert "warp" in settings.CHOICES["run.backend"]  # the CLI offers the same tuple
+
+
+def test_mjx_record_matches_its_evaluation_and_compiles_once(two_module, mjx_backend, mjx_evaluate):
+    morph, mjm, ep, cfg = two_module
+    pop = genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)  # the suite's shared MJX shape
+    batch = jax.device_get(mjx_evaluate(pop))
+    g = jax.tree.map(lambda x: x[3], pop)
+    m, traj = mjx_backend.record(g)
+    _, run = mjx_backend._recorder
+    m2, traj2 = mjx_backend.record(jax.tree.map(lambda x: x[5], pop))
+    assert mjx_backend._recorder[1] is run and run._cache_size() == 1  # one compiled episode for every recording
+    assert not np.array_equal(traj.qpos, traj2.qpos)
+    np.testing.assert_allclose(float(m.fitness), float(batch.fitness[3]), rtol=1e-4, atol=1e-4)
+    assert traj.angles.shape == (ep.n_ctrl, morph.num) and traj.com.shape == (ep.n_ctrl + 1, 3)

@@ -1,13 +1,15 @@
 import json
 import math
-import sys
+import os
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import pytest
+
+pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these out
 
 
 def test_benchmark_runs_end_to_end_at_a_tiny_size(tmp_path):
-    import throughput
+    from benchmarks import throughput
 
     out = tmp_path / "b.json"
     throughput.main(
@@ -36,20 +38,19 @@ def test_benchmark_runs_end_to_end_at_a_tiny_size(tmp_path):
 
 
 def test_cost_model_and_plot_run_at_a_tiny_size(tmp_path):
-    import cost_model
-    import plot_throughput
+    from benchmarks import cost_model, plot_throughput
 
     cost_model.main(["--modules", "2", "3", "--pops", "4", "--seconds", "0.15", "--out", str(tmp_path)])
     d = json.loads((tmp_path / "cost_model.json").read_text())
     assert [r["modules"] for r in d["rows"]] == [2, 3] and all(r["steps_per_s"] > 0 for r in d["rows"])
     assert (tmp_path / "cost_model.png").exists()
     # the GPU points of three sessions in one plot: a log's JSON lines (its throughput rows left out) and a JSON
-    res = Path(__file__).resolve().parents[1] / "benchmarks" / "results"
-    logs = [res / "h100_session2" / "others_log.txt", res / "h100_session7/call2/cost_model/cost_model.json"]
+    fixtures = Path(__file__).resolve().parent / "fixtures"
+    logs = [fixtures / "cost_model_log.txt", fixtures / "cost_model_h100.json"]
     merged = cost_model.main(["--merge", *map(str, logs), "--out", str(tmp_path / "m")])
     assert [(r["modules"], r["backend"]) for r in merged] == [(2, "cpu"), (2, "mjx"), (18, "cpu"), (18, "mjx")]
     assert (tmp_path / "m" / "cost_model.png").stat().st_size > 1000
-    src = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "h100_2026-12-12" / "four_legged.json"
+    src = fixtures / "throughput_h100.json"
     plot_throughput.main([str(src), "--out", str(tmp_path / "t.png"), "--table", str(tmp_path / "t.md")])
     assert (tmp_path / "t.png").stat().st_size > 1000
     # an H100 file: (a) on MJX at 150, 4,096 and 16,384 (its CPU rows included compilation: not plotted)
@@ -59,7 +60,7 @@ def test_cost_model_and_plot_run_at_a_tiny_size(tmp_path):
 
 
 def test_seeds_batch_benchmark_runs_at_a_tiny_size(tmp_path):
-    import seeds_batch
+    from benchmarks import seeds_batch
 
     out = tmp_path / "s.json"
     seeds_batch.main(
@@ -86,14 +87,14 @@ def test_seeds_batch_benchmark_runs_at_a_tiny_size(tmp_path):
 
 
 def test_seeds_identity_benchmark_on_the_cpu_backend_finds_them_identical():
-    import seeds_identity
+    from benchmarks import seeds_identity
 
     doc = seeds_identity.main(["--backend", "cpu", "--population", "6", "--generations", "2", "--seconds", "0.3"])
     assert [r["identical"] for r in doc["rows"]] == [True, True]
 
 
 def test_determinism_check_runs_and_finds_the_cpu_repeatable(tmp_path):
-    import determinism
+    from benchmarks import determinism
 
     out = tmp_path / "d.json"
     doc = determinism.main(["--config", "two_module", "--population", "8", "--seconds", "1.0", "--out", str(out)])
@@ -103,7 +104,7 @@ def test_determinism_check_runs_and_finds_the_cpu_repeatable(tmp_path):
 
 
 def test_same_metrics_ignores_wall_time_and_sees_any_other_difference(tmp_path):
-    import same_metrics
+    from benchmarks import same_metrics
 
     for name, best in [("a", 1.0), ("b", 1.0), ("c", 1.5)]:
         (tmp_path / name).mkdir()
@@ -115,11 +116,11 @@ def test_same_metrics_ignores_wall_time_and_sees_any_other_difference(tmp_path):
 
 def test_a_lever_prints_its_fidelity_on_fixed_evolved_gaits(tmp_path, capsys):
     import pytest
-    import throughput
 
+    from benchmarks import throughput
     from mtran_jax.errors import MtranError
 
-    best = Path(__file__).resolve().parents[1] / "experiments/results/fig8_paper_calibrated/thread/best.json"
+    best = Path(__file__).resolve().parents[1] / "mtran_jax" / "gaits" / "thread_calibrated_best.json"
     common = ["--configs", "two_module", "--pops", "4", "--cpu-pops", "--no-mjx", "--seconds", "0.15"]
     common += ["--fidelity", str(best), "--fidelity-seconds", "1.5"]
     same = throughput.main([*common, "--set", "physics.timestep=0.005"])["fidelity"]  # the default value
@@ -134,19 +135,26 @@ def test_a_lever_prints_its_fidelity_on_fixed_evolved_gaits(tmp_path, capsys):
         throughput.main([*common[:-4], "--fidelity", str(tmp_path / "bad.json"), "--set", "physics.integrator=euler"])
 
 
-def test_device_lib_logs_each_steps_exit_code_and_caps_its_limit_by_the_deadline(tmp_path):
+def test_device_script_logs_each_steps_exit_code_and_caps_its_limit_by_the_deadline(tmp_path):
+    import shutil
     import subprocess
 
-    lib = Path(__file__).parent.parent / "benchmarks" / "device_lib.sh"
-    script = f"""set -u; export OUT={tmp_path}; source {lib}; begin 30
-    [ "$PWD" = "{lib.parent}" ] || exit 3
-    echo "cap $(cap 10) $(cap 99)" > $OUT/caps.txt
-    step ok $(cap 10) true; step fails $(cap 10) false; step cut 1 sleep 5; finish"""
-    out = subprocess.run(["bash", "-c", script], capture_output=True, text=True, timeout=120)
+    # a copy in a tree of its own: the script sets up the machine from the folder above it (.whl, .gl)
+    (tmp_path / "benchmarks").mkdir()
+    script = shutil.copy(Path(__file__).parent.parent / "benchmarks" / "device.sh", tmp_path / "benchmarks")
+    out_dir = tmp_path / "out"
+    out_dir.mkdir()
+    steps_args = ["10:true", "10:false", "1:sleep 5", '99:echo "$PWD" > $OUT/pwd.txt', "99:sleep 30"]
+    out = subprocess.run(
+        ["bash", script, "8", *steps_args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=os.environ | {"OUT": str(out_dir)},
+    )
     assert out.returncode == 0, out.stderr
-    caps = (tmp_path / "caps.txt").read_text().split()
-    assert caps[1] == "10" and 20 <= int(caps[2]) <= 30  # a step's limit never runs past the call's deadline
-    steps = (tmp_path / "steps.txt").read_text().splitlines()
-    assert [s.split(":")[0] for s in steps] == ["ok", "fails", "cut"]
-    assert [s.split()[1] for s in steps] == ["rc=0", "rc=1", "rc=124"]  # 124: timeout cut the step
-    assert "call:" in out.stdout and (tmp_path / "host.txt").exists()
+    steps = (out_dir / "steps.txt").read_text().splitlines()
+    assert [s.split()[-3] for s in steps] == ["rc=0", "rc=1", "rc=124", "rc=0", "rc=124"]  # 124: timeout cut it
+    assert (out_dir / "pwd.txt").read_text().strip() == str(tmp_path)  # steps run in the repository root
+    assert 4 <= int(steps[-1].split()[-2]) <= 8  # the last step's limit: what the call's deadline left
+    assert "call:" in out.stdout and (out_dir / "host.txt").exists()

@@ -8,6 +8,8 @@ import pytest
 
 from mtran_jax import cli
 
+pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these out
+
 
 def mtran(*args):
     p = subprocess.run([sys.executable, "-m", "mtran_jax.cli", *args], capture_output=True, text=True, timeout=600)
@@ -238,3 +240,18 @@ def test_compare_puts_a_seeds_batch_in_one_plot_and_table(tmp_path):
     ).read_text()
     rc, _, err = mtran("compare", str(tmp_path / "nothing"), "--out", str(tmp_path / "d"))
     assert rc == 2 and "not a run folder" in err and len(err.strip().splitlines()) == 1
+
+
+def test_resuming_past_a_damaged_checkpoint_is_quiet(tmp_path):
+    """One bit flipped in the newest checkpoint's data: one warning line, no third-party traceback."""
+    run = ["--population", "6", "--seconds", "0.3", "--backend", "cpu", "--quiet"]
+    rc, _, _ = mtran("evolve", "two_module", "--out", str(tmp_path / "r"), "--generations", "3", *run)
+    assert rc == 0
+    for f in (tmp_path / "r" / "checkpoints" / "3" / "state" / "d").iterdir():
+        b = bytearray(f.read_bytes())
+        b[len(b) // 2] ^= 0xFF
+        f.write_bytes(bytes(b))
+    rc, out, err = mtran("evolve", "--resume", str(tmp_path / "r"), "--generations", "4", "--quiet")
+    assert rc == 0 and "Traceback" not in err, err
+    assert "checkpoint 3" in err and "damaged" in err and "resumed" in err and "at generation 2" in err
+    assert json.loads(out.splitlines()[-1])["seed"] == 0

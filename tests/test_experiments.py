@@ -1,13 +1,16 @@
 import json
-import sys
 from pathlib import Path
 
+import pytest
+
+pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these out
+
 EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
-sys.path.insert(0, str(EXPERIMENTS))
+GAITS = Path(__file__).resolve().parents[1] / "mtran_jax" / "gaits"
 
 
 def test_basic_cpg_runs_and_writes_its_figure_and_table(tmp_path):
-    import basic_cpg
+    from experiments import basic_cpg
 
     basic_cpg.main(["--out", str(tmp_path), "--seconds", "2"])
     d = json.loads((tmp_path / "basic_cpg.json").read_text())
@@ -16,9 +19,9 @@ def test_basic_cpg_runs_and_writes_its_figure_and_table(tmp_path):
 
 
 def test_gait_analysis_runs_on_a_short_episode(tmp_path):
-    import gait_analysis
+    from experiments import gait_analysis
 
-    best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100" / "best.json"
+    best = GAITS / "four_legged_best.json"
     gait_analysis.main(["--best", str(best), "--out", str(tmp_path), "--seconds", "1.5"])
     d = json.loads((tmp_path / "gait_analysis.json").read_text())
     assert len(d["terrains"]) == 12 and {"network", "disturbance", "legs_phase_rad"} <= set(d)
@@ -26,7 +29,7 @@ def test_gait_analysis_runs_on_a_short_episode(tmp_path):
 
 
 def test_fig8_tables_runs_at_a_tiny_size(tmp_path):
-    import fig8_tables
+    from experiments import fig8_tables
 
     fig8_tables.main(
         [
@@ -53,7 +56,7 @@ def test_fig8_tables_runs_at_a_tiny_size(tmp_path):
 
 
 def test_motor_calibration_runs_at_a_tiny_size(tmp_path):
-    import motor_calibration
+    from experiments import motor_calibration
 
     doc = motor_calibration.main(
         [
@@ -79,9 +82,9 @@ def test_motor_calibration_runs_at_a_tiny_size(tmp_path):
 
 
 def test_snapshots_runs_on_a_short_episode(tmp_path):
-    import snapshots
+    from experiments import snapshots
 
-    best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100" / "best.json"
+    best = GAITS / "four_legged_best.json"
     doc = snapshots.main(["--best", str(best), "--seconds", "3", "--frames", "2", "--out", str(tmp_path)])
     r = doc["rows"][0]
     assert r["configuration"] == "four_legged" and 1 <= r["mean_bodies_on_floor"] <= r["bodies"] == 27
@@ -94,11 +97,7 @@ def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
 
     from mtran_jax import episode, genome, mjcf, morphology, settings, simulate
 
-    best = json.loads(
-        (
-            Path(__file__).resolve().parents[1] / "experiments" / "results" / "four_legged_paper_h100" / "best.json"
-        ).read_text()
-    )
+    best = json.loads((GAITS / "four_legged_best.json").read_text())
     cfg = settings.override(settings.defaults(), {"episode.seconds": 4.0})
     morph = morphology.load("four_legged")
     m = mjcf.build_model(morph, cfg)
@@ -113,7 +112,7 @@ def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
 
 
 def test_network_variants_runs_at_a_tiny_size(tmp_path):
-    import network_variants
+    from experiments import network_variants
 
     network_variants.main(
         [
@@ -136,9 +135,9 @@ def test_network_variants_runs_at_a_tiny_size(tmp_path):
 
 
 def test_connection_force_runs_on_a_short_episode(tmp_path):
-    import connection_force
+    from experiments import connection_force
 
-    best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "fig8_cpu_reduced" / "wheel" / "best.json"
+    best = GAITS / "wheel_calibrated_best.json"
     connection_force.main(["--best", str(best), "--out", str(tmp_path), "--seconds", "1.0", "--terrains", "normal"])
     rows = json.loads((tmp_path / "connection_force.json").read_text())["rows"]
     assert [r["controller"] for r in rows] == ["cpg", "playback"]
@@ -146,12 +145,10 @@ def test_connection_force_runs_on_a_short_episode(tmp_path):
 
 
 def test_terrains_runs_on_a_short_episode(tmp_path):
-    import terrains
+    from experiments import terrains
 
-    best = Path(__file__).resolve().parents[1] / "experiments" / "results" / "fig8_cpu_reduced_calibrated" / "wheel"
-    terrains.main(
-        ["--best", str(best / "best.json"), "--settings", "calibrated", "--out", str(tmp_path), "--seconds", "1"]
-    )
+    best = GAITS / "wheel_calibrated_best.json"
+    terrains.main(["--best", str(best), "--settings", "calibrated", "--out", str(tmp_path), "--seconds", "1"])
     d = json.loads((tmp_path / "terrains.json").read_text())
     rows = d["gaits"][0]["rows"]
     assert [(r["terrain"], r["controller"]) for r in rows[:2]] == [("normal", "cpg"), ("normal", "playback")]
@@ -162,7 +159,8 @@ def test_terrains_runs_on_a_short_episode(tmp_path):
 
 def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
     import numpy as np
-    from terrains import fell_over
+
+    from mtran_jax.playback import fell_over
 
     def pose(axis, deg):  # free joint: position, then the quaternion of a turn about axis
         h = np.radians(deg) / 2
@@ -192,17 +190,17 @@ def test_the_mujoco_c_scripts_keep_jax_off_the_gpu(monkeypatch):
     monkeypatch.setattr(runner, "cpu_only", cpu_only)
     for name in ["basic_cpg", "connection_force", "gait_analysis", "physics_study", "snapshots", "terrains"]:
         with pytest.raises(Called):
-            importlib.import_module(name).main([])
+            importlib.import_module(f"experiments.{name}").main([])
 
 
 def test_backend_replay_an_evolved_walker_moves_the_same_on_both_backends(tmp_path):
     # the committed paper-scale thread gait: contact-rich, so agreement is no trivial one
-    import backend_replay
     import pytest
 
+    from experiments import backend_replay
     from mtran_jax.errors import MtranError
 
-    best = EXPERIMENTS / "results" / "fig8_paper_calibrated" / "thread" / "best.json"
+    best = GAITS / "thread_calibrated_best.json"
     doc = backend_replay.main(["--best", str(best), "--seconds", "1.5", "--out", str(tmp_path)])
     (row,) = doc["rows"]
     assert row["cpu"]["valid"] and row["mjx"]["valid"]
@@ -215,7 +213,7 @@ def test_backend_replay_an_evolved_walker_moves_the_same_on_both_backends(tmp_pa
 
 
 def test_physics_study_compares_levers_on_committed_gaits(tmp_path):
-    import physics_study
+    from experiments import physics_study
 
     genomes = EXPERIMENTS.parent / "mtran_jax" / "gaits" / "thread.json"
     args = ["--genomes", str(genomes), "--top", "2", "--seconds", "0.9", "--study", "levers", "--out", str(tmp_path)]

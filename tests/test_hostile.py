@@ -120,6 +120,26 @@ def test_a_structure_too_deep_for_the_xml_parser_is_refused_with_its_limit_and_a
     assert mjcf.build_model(chain, cfg).nbody == 601  # the same structure hung from its centre builds
 
 
+def test_a_start_that_fails_leaves_no_folder_behind(tmp_path, monkeypatch):
+    mods = [{"name": f"m{i}", "active": [2 * i, 0, 0], "passive": [2 * i + 1, 0, 0], "axis": "y"} for i in range(200)]
+    (tmp_path / "chain.json").write_text(json.dumps({"name": "chain", "modules": mods}))
+    with pytest.raises(MtranError, match="bodies deep"):  # refused before the folder is made
+        runner.evolve(str(tmp_path / "chain.json"), tmp_path / "deep" / "r", backend="cpu")
+    assert not (tmp_path / "deep").exists()
+
+    def broken(*args, **kwargs):  # a failure after the folder exists, before the run wrote anything
+        raise MtranError("no backend")
+
+    monkeypatch.setattr(runner, "make_backend", broken)
+    with pytest.raises(MtranError, match="no backend"):
+        runner.evolve("two_module", tmp_path / "r", backend="cpu")
+    assert not (tmp_path / "r").exists()
+    (tmp_path / "mine").mkdir()
+    with pytest.raises(MtranError, match="no backend"):
+        runner.evolve("two_module", tmp_path / "mine", backend="cpu")
+    assert (tmp_path / "mine").is_dir()  # a folder the user made stays
+
+
 def test_a_population_beyond_the_hosts_memory_is_refused_before_anything_is_made(tmp_path):
     from mtran_jax import memory
 

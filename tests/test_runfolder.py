@@ -9,7 +9,7 @@ import pytest
 from mtran_jax import runfolder, runner, settings
 from mtran_jax.errors import MtranError
 
-pytestmark = pytest.mark.hostile
+pytestmark = [pytest.mark.hostile, pytest.mark.slow]
 TINY = {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 1}
 
 

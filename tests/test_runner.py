@@ -11,6 +11,8 @@ import pytest
 
 from mtran_jax import MtranError, evolve, settings
 
+pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these out
+
 
 def tiny(**kw):
     pairs = {"episode.seconds": 0.6, "ga.population": 8, "ga.generations": 6, "ga.stop_tolerance": 0.0, **kw}
@@ -44,11 +46,11 @@ def test_resume_equals_uninterrupted_bit_for_bit(tmp_path):
 
 
 def test_a_run_stopped_by_its_time_limit_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch):
-    from mtran_jax import runner
+    from mtran_jax import callbacks, loop, runner
 
     full = evolve("two_module", tmp_path / "full", tiny(), backend="cpu", outputs=False)
 
-    class Clock:  # every reading of the runner's clock is one second later: a generation takes 1 s
+    class Clock:  # every reading of the run's clocks is one second later: a generation takes 1 s
         now = 0.0
 
         @classmethod
@@ -56,7 +58,8 @@ def test_a_run_stopped_by_its_time_limit_resumes_to_the_uninterrupted_result(tmp
             cls.now += 1.0
             return cls.now
 
-    monkeypatch.setattr(runner, "time", Clock)
+    for module in (runner, loop, callbacks):
+        monkeypatch.setattr(module, "time", Clock)
     part = evolve("two_module", tmp_path / "part", tiny(), backend="cpu", outputs=False, time_limit=8.5)
     done = len(part.history[0])
     assert 0 < done < 6 and part.stopped == [f"time limit at generation {done}"]
@@ -123,6 +126,21 @@ def test_two_seed_batch_equals_single_runs_on_cpu(tmp_path):
     assert (tmp_path / "b" / "seed_0" / "metrics.jsonl").exists() and (
         tmp_path / "b" / "seed_1" / "metrics.jsonl"
     ).exists()
+    # the same batch read back as named fields, as a script would
+    from mtran_jax import runs
+
+    run = runs.load(tmp_path / "b")
+    assert run.seeds == [0, 1] and run.generation == 3 and run.optimizer == "ga" and run.backend == "cpu"
+    assert strip(run.history) == strip(both.history) and run.best == []  # outputs=False: no best.json
+    assert np.array_equal(run.best_fitness, [b["fitness"] for b in both.best])
+    assert np.array_equal(run.best_genomes.weights[1], both.best[1]["genome"].weights)
+    pop = run.population(1)
+    assert pop.weights.shape == (8, 4, 4) and pop.init.shape == (8, 4, 4)
+    assert run.settings["ga"]["population"] == 8 and run.state.key.shape == (2, 2)
+    with pytest.raises(MtranError, match="not a run's config.json"):
+        (tmp_path / "x").mkdir()
+        (tmp_path / "x" / "config.json").write_text("[]")
+        runs.load(tmp_path / "x")
 
 
 def test_outputs_of_a_finished_run(tmp_path):
@@ -137,13 +155,13 @@ def test_outputs_of_a_finished_run(tmp_path):
 
 
 def test_stop_when_the_mean_fitness_is_constant():
-    from mtran_jax.runner import _stopped
+    from mtran_jax.loop import converged
 
-    cfg = settings.defaults()  # tolerance 0.1% over a window of 10 generations
+    tol, window = 1e-3, 10  # the defaults: 0.1% over a window of 10 generations
     flat = [{"mean": 100.0 + 0.01 * (i % 2)} for i in range(12)]
     rising = [{"mean": 100.0 + i} for i in range(12)]
-    assert _stopped(flat, cfg) and not _stopped(rising, cfg) and not _stopped(flat[:9], cfg)
-    assert not _stopped(flat, settings.override(cfg, {"ga.stop_tolerance": 0.0}))
+    assert converged(flat, tol, window) and not converged(rising, tol, window) and not converged(flat[:9], tol, window)
+    assert not converged(flat, 0.0, window)
 
 
 def test_a_run_stops_on_the_criterion_and_can_be_extended(tmp_path):

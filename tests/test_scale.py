@@ -6,7 +6,11 @@ import socket
 import subprocess
 import sys
 
+import pytest
+
 from mtran_jax import evolve, settings
+
+pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these out
 
 SHARDED = """
 import json, sys

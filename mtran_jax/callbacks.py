@@ -1,0 +1,155 @@
+"""The run folder and the process around a run, as callbacks of ``loop.train``: checkpoints,
+metrics.jsonl, the progress bar, warp's overflow warnings, the time limit and the signals."""
+
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import distributed
+from .errors import MtranError
+from .loop import Loop
+
+
+class Callback:
+    """Does nothing; subclasses override what they need (see ``loop.Callback``)."""
+
+    def before(self, loop: Loop) -> str | None:
+        return None
+
+    def after(self, loop: Loop, metrics: dict) -> None:
+        pass
+
+    def stopping(self, loop: Loop) -> None:
+        pass
+
+
+def write_metrics(out: Path, seeds: list[int], history: list[list[dict]]) -> None:
+    """metrics.jsonl per run (``out/seed_<S>/`` in a batch of several seeds)."""
+    for r, s in enumerate(seeds):
+        folder = out if len(seeds) == 1 else out / f"seed_{s}"
+        folder.mkdir(exist_ok=True)
+        (folder / "metrics.jsonl").write_text("".join(json.dumps(h) + "\n" for h in history[r]))
+
+
+class MetricsFile(Callback):
+    def __init__(self, out: Path, seeds: list[int]):
+        self.out, self.seeds = out, seeds
+
+    def after(self, loop, metrics):
+        if distributed.is_primary():
+            write_metrics(self.out, self.seeds, loop.history)
+
+
+class Checkpointing(Callback):
+    """An orbax checkpoint every ``every`` generations, carrying the run's identity; one more where the
+    loop stops early between two, so a resume continues exactly there."""
+
+    def __init__(self, ckpt, every: int, identity: str):
+        self.ckpt, self.every, self.identity = ckpt, every, identity
+
+    def _save(self, loop: Loop, force: bool = False) -> None:
+        gen = loop.generation
+        meta = {"generation": gen, "history": loop.history, "active": loop.active.tolist(), "stopped": loop.stopped}
+        self.ckpt.save(gen, loop.state, meta | {"identity": self.identity}, force=force)
+
+    def after(self, loop, metrics):
+        self._save(loop)
+
+    def stopping(self, loop):
+        try:
+            if loop.reason is not None and loop.generation and loop.generation % self.every:
+                self._save(loop, force=True)
+        finally:
+            self.ckpt.close()
+
+
+class Progress(Callback):
+    def __init__(self, total: int):
+        self.total, self.t0, self.done0 = total, time.time(), None
+
+    def after(self, loop, metrics):
+        gen = loop.generation
+        if self.done0 is None:
+            self.done0, self.t0 = gen - 1, time.time()
+        eta = (time.time() - self.t0) / max(gen - self.done0, 1) * (self.total - gen)
+        best = max(h[-1]["best"] for h in loop.history if h)
+        mean = float(np.mean([h[-1]["mean"] for h in loop.history if h]))
+        bar = "#" * int(20 * gen / self.total)
+        sys.stderr.write(f"\r[{bar:<20}] gen {gen}/{self.total}  best {best:9.2f}  mean {mean:9.2f}  ETA {eta:5.0f}s ")
+        sys.stderr.flush()
+
+    def stopping(self, loop):
+        sys.stderr.write("\n")
+
+
+class Overflow(Callback):
+    """warp: a generation in which individuals lost contacts or constraint rows, one line each."""
+
+    def __init__(self, sizes, log):
+        self.sizes, self.log = sizes, log
+
+    def after(self, loop, metrics):
+        n = int(metrics["overflow"])
+        if n > 0:
+            loop.warnings.append(overflow_line(n, loop.generation, self.sizes))
+            self.log(f"warning: {loop.warnings[-1]}")
+
+
+def overflow_line(n: int, gen: int, sizes) -> str:
+    return (
+        f"generation {gen}: warp dropped contacts or constraint rows in {n} individuals (their physics is wrong): "
+        f"raise physics.contacts (now {sizes.contacts} per world) or physics.rows (now {sizes.rows} per world)"
+    )
+
+
+class TimeLimit(Callback):
+    """Stops before a generation that would end past ``limit`` seconds from ``started`` (the last
+    generation's time is the estimate); refuses a limit that leaves no generation at all."""
+
+    def __init__(self, limit: float, started: float, start_generation: int):
+        self.limit, self.started, self.start_generation = limit, started, start_generation
+
+    def before(self, loop):
+        now = time.time()
+        if now - self.started + loop.last_seconds <= self.limit:
+            return None
+        gen = loop.generation
+        if gen == self.start_generation:  # nothing done: resuming again would not get further
+            raise MtranError(
+                f"--time-limit {self.limit:g} s: reached before the first generation of this run "
+                f"(start-up took {now - self.started:.0f} s): give it more time"
+            )
+        loop.stopped = [
+            f"time limit at generation {gen}" if a else s for s, a in zip(loop.stopped, loop.active, strict=True)
+        ]
+        return "time limit"
+
+
+class Signals(Callback):
+    """SIGINT and SIGTERM: the first stops the loop at the next generation boundary (checkpointed); a
+    second SIGINT stops at once (the last complete checkpoint stays). Installed while the loop runs."""
+
+    def __init__(self):
+        self.got, self.old = None, {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self.old[sig] = signal.signal(sig, self._handle)
+
+    def _handle(self, sig, frame):
+        if self.got is not None and sig == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.got = sig
+
+    def before(self, loop):
+        return None if self.got is None else f"signal {self.got}"
+
+    def stopping(self, loop):
+        for sig, h in self.old.items():
+            signal.signal(sig, h)

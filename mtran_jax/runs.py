@@ -1,0 +1,109 @@
+"""A finished or stopped run, read back as named fields: ``runs.load(DIR)``.
+
+For scripts and notebooks: the run's settings and structure, each seed's history, the best genomes
+and the optimizer state of its newest readable checkpoint, without unpacking saved pytrees by position.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import morphology, optimizers
+from . import settings as S
+from .errors import MtranError, read_json
+from .genome import Genome
+
+
+@dataclasses.dataclass(frozen=True)
+class Run:
+    path: Path
+    configuration: dict  # the structure as the run read it
+    settings: S.Settings  # frozen settings, completed with defaults for keys an older run lacks
+    seeds: list[int]
+    backend: str
+    optimizer: str
+    generation: int  # generations in the newest readable checkpoint (0: none)
+    history: list[list[dict]]  # per seed, per generation: the metrics.jsonl rows
+    best: list[dict]  # per seed: its best.json (genome as a Genome), where the run wrote one
+    best_genomes: Genome | None  # leading axis = seeds, the best so far per seed (from the checkpoint)
+    best_fitness: np.ndarray | None  # (seeds,)
+    state: Any  # the optimizer's state (GAState or ESState; leading axis = seeds), None without checkpoint
+    warnings: list[str]  # damaged checkpoints skipped on the way
+
+    def population(self, seed_index: int = 0) -> Genome:
+        """The optimizer's current population of one seed (the GA's: survivors first, best first)."""
+        if self.state is None:
+            raise MtranError(f"{self.path}: no checkpoint, so no population")
+        pop = getattr(self.state, "population", None)
+        if pop is None:
+            raise MtranError(f"{self.path}: the {self.optimizer} optimizer keeps no population")
+        return Genome(np.asarray(pop.weights[seed_index]), np.asarray(pop.init[seed_index]))
+
+
+def _folders(path: Path, seeds: list[int]) -> list[Path]:
+    return [path] if len(seeds) == 1 else [path / f"seed_{s}" for s in seeds]
+
+
+def _history(folder: Path) -> list[dict]:
+    f = folder / "metrics.jsonl"
+    if not f.exists():
+        return []
+    try:
+        return [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
+    except json.JSONDecodeError as e:
+        raise MtranError(f"{f}: line {e.lineno} is not JSON") from None
+
+
+def _best(folder: Path, num: int) -> dict | None:
+    f = folder / "best.json"
+    if not f.exists():
+        return None
+    from .genome import from_json
+
+    doc = read_json(f)
+    return doc | {"genome": from_json(doc["genome"], num)}
+
+
+def load(path: str | Path) -> Run:
+    """The run in ``path`` (a run folder, or a ``--seeds`` folder holding seed_<S>/)."""
+    from . import checkpoint, runner
+
+    path = Path(path)
+    frozen = read_json(path / "config.json")
+    if not isinstance(frozen, dict) or not {"configuration", "settings", "seeds"} <= set(frozen):
+        raise MtranError(f"{path / 'config.json'}: not a run's config.json")
+    cfg = S.load(saved=frozen["settings"])
+    morph = morphology.parse(frozen["configuration"], str(path / "config.json"))
+    seeds, opt_name = list(frozen["seeds"]), frozen.get("optimizer", "ga")
+    history = [_history(f) for f in _folders(path, seeds)]
+    best = [b for f in _folders(path, seeds) if (b := _best(f, morph.num)) is not None]
+    generation, state, warnings = 0, None, []
+    if (path / "checkpoints").is_dir():
+        ckpt = checkpoint.Checkpoints(path / "checkpoints")
+        try:
+            if ckpt.steps():
+                like = runner.init_state(optimizers.make(opt_name, cfg, morph), seeds, morph.num)
+                generation, state, meta, warnings = ckpt.restore(like)
+                history = meta["history"]
+        finally:
+            ckpt.close()
+    return Run(
+        path=path,
+        configuration=frozen["configuration"],
+        settings=cfg,
+        seeds=seeds,
+        backend=frozen.get("backend", "cpu"),
+        optimizer=opt_name,
+        generation=generation,
+        history=history,
+        best=best,
+        best_genomes=None if state is None else Genome(*map(np.asarray, state.best)),
+        best_fitness=None if state is None else np.asarray(state.best_fitness),
+        state=None if state is None else state.opt,
+        warnings=warnings,
+    )
