@@ -1,12 +1,11 @@
 """The run folder and the process around a run, as callbacks of ``loop.train``: checkpoints,
-metrics.jsonl, the progress bar, warp's overflow warnings, the time limit and the signals."""
+metrics.jsonl, the progress bar, warp's overflow warnings, the time limit (and the signals,
+``signals.Signals``)."""
 
 from __future__ import annotations
 
 import json
-import signal
 import sys
-import threading
 import time
 from pathlib import Path
 
@@ -15,6 +14,7 @@ import numpy as np
 from . import distributed
 from .errors import MtranError
 from .loop import Loop
+from .signals import Signals  # noqa: F401  (a callback too: it stops the loop)
 
 
 class Callback:
@@ -130,26 +130,3 @@ class TimeLimit(Callback):
             f"time limit at generation {gen}" if a else s for s, a in zip(loop.stopped, loop.active, strict=True)
         ]
         return "time limit"
-
-
-class Signals(Callback):
-    """SIGINT and SIGTERM: the first stops the loop at the next generation boundary (checkpointed); a
-    second SIGINT stops at once (the last complete checkpoint stays). Installed while the loop runs."""
-
-    def __init__(self):
-        self.got, self.old = None, {}
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self.old[sig] = signal.signal(sig, self._handle)
-
-    def _handle(self, sig, frame):
-        if self.got is not None and sig == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.got = sig
-
-    def before(self, loop):
-        return None if self.got is None else f"signal {self.got}"
-
-    def stopping(self, loop):
-        for sig, h in self.old.items():
-            signal.signal(sig, h)

@@ -44,7 +44,7 @@ class Checkpoints:
         warnings = []
         for step in reversed(self.steps()):
             try:
-                with contextlib.redirect_stderr(io.StringIO()):  # a damaged file: tensorstore's threads print tracebacks
+                with contextlib.redirect_stderr(io.StringIO()):  # a damaged file: its reader threads print tracebacks
                     r = self.mngr.restore(
                         step,
                         args=ocp.args.Composite(state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()),

@@ -233,6 +233,7 @@ def _resume(args, log):
         optimizer=args.optimizer,
         log=log,
         time_limit=args.time_limit,
+        signals=args.signals,
     )
 
 
@@ -265,6 +266,7 @@ def _new_run(args, log):
         progress=not args.quiet,
         log=log,
         time_limit=args.time_limit,
+        signals=args.signals,
     )
 
 
@@ -280,7 +282,17 @@ def cmd_evolve(args) -> int:
     log = (lambda s: print(s, file=sys.stderr)) if distributed.is_primary() else (lambda s: None)
     if args.time_limit is not None and not 0 < args.time_limit < float("inf"):
         raise MtranError(f"--time-limit {args.time_limit}: expected a positive number of seconds")
-    res = _resume(args, log) if args.resume else _new_run(args, log)
+    try:
+        res = _resume(args, log) if args.resume else _new_run(args, log)
+    except KeyboardInterrupt:  # during start-up or a second Ctrl-C: the last complete checkpoint stays
+        out = Path(args.resume or args.out or f"runs/{Path(str(args.config or DEFAULT_JOB['config'])).stem}")
+        again = (
+            f"resume with mtran evolve --resume {out}"
+            if (out / "config.json").exists()
+            else "run the same command again"
+        )
+        print(f"mtran evolve: interrupted: {again}", file=sys.stderr)
+        return 130
     if res.interrupted_at is not None:
         where = f": resume with mtran evolve --resume {res.out}" if res.out is not None else ""
         print(f"mtran evolve: stopped by a signal at generation {res.interrupted_at}{where}", file=sys.stderr)
@@ -409,6 +421,10 @@ def main(argv=None) -> int:
         args = argparse.Namespace(cmd="bench", func=cmd_bench, rest=argv[1:])
     else:
         args = parser().parse_args(argv)
+    if args.cmd == "evolve":  # Ctrl-C and SIGTERM only set a flag from here on (JAX and XLA load later)
+        from .signals import Signals
+
+        args.signals = Signals()
     if args.cmd in ("validate", "show", "export-mjcf", "simulate"):  # MuJoCo C only: leave any GPU alone
         from .runner import cpu_only
 

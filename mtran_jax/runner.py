@@ -139,16 +139,20 @@ def _differences(old: dict, new: dict) -> list[str]:
 
 
 def _releasing(fn):
-    """``fn(..., held=[])``: the locks it appends to ``held`` are released however it ends."""
+    """``fn(..., signals=, held=[])``: the locks it appends to ``held`` are released however it ends; a
+    signal handler is installed for it unless the caller passes one (and then restored)."""
 
     @functools.wraps(fn)
-    def run(*args, **kwargs):
+    def run(*args, signals=None, **kwargs):
         held: list = []
+        sig = signals or callbacks.Signals()
         try:
-            return fn(*args, **kwargs, held=held)
+            return fn(*args, **kwargs, signals=sig, held=held)
         finally:
             for lock in held:
                 lock.release()
+            if signals is None:
+                sig.restore()
 
     return run
 
@@ -288,6 +292,7 @@ def evolve(
     outputs: bool = True,
     log=None,
     time_limit: float | None = None,
+    signals: callbacks.Signals | None = None,
     held: list | None = None,
 ) -> Result:
     """Evolves CPG networks for a configuration; returns the histories and best genomes.
@@ -296,8 +301,10 @@ def evolve(
     (``generations`` may extend it); anything else that differs is refused. With
     ``time_limit`` (seconds of wall time) the run stops, checkpointed, before a generation
     that would end past it (the last generation's time is the estimate); resuming continues it.
-    SIGINT or SIGTERM stops it at the next generation boundary, checkpointed (``interrupted_at``).
-    ``held`` is the decorator's: the run folder's lock, released however the run ends.
+    SIGINT or SIGTERM stops it at the next generation boundary, checkpointed (``interrupted_at``), or
+    during start-up at the next safe point (KeyboardInterrupt); ``signals``: a handler the caller
+    installed earlier (the CLI, before JAX loads). ``held`` is the decorator's: the run folder's lock,
+    released however the run ends.
     """
     started, log = time.time(), log or (lambda s: None)
     if resume is not None:
@@ -308,6 +315,7 @@ def evolve(
     morph = morphology.parse(setup.config_data, str(setup.config_data.get("name", config)))
     b = setup.backend
     log(f"mtran evolve: {morph.name}, backend {b} ({_where(b)}), {setup.optimizer}, output {setup.out}")
+    signals.check()
     sim, opt, step = _build(setup, morph)
     loop = Loop(
         distributed.replicate(init_state(opt, seeds, morph.num)), [[] for _ in seeds], ["generations"] * len(seeds)
@@ -321,8 +329,9 @@ def evolve(
             [callbacks.Progress(cfg["ga"]["generations"])] if progress else []
         )
         cbs += [callbacks.TimeLimit(time_limit, started, loop.generation)] if time_limit is not None else []
+        signals.check()
         trained = True
-        loop = train(step, loop, cfg["ga"]["generations"], cfg, cbs + [callbacks.Signals()])
+        loop = train(step, loop, cfg["ga"]["generations"], cfg, cbs + [signals])
     finally:
         sim.close()
         for cb in cbs if not trained else []:  # a start that failed: the checkpoints closed, nothing saved

@@ -96,3 +96,27 @@ def test_sigterm_stops_at_a_generation_boundary_with_a_checkpoint_and_a_resume_l
     assert done < 500 and not (out / runfolder.LOCK).exists()
     res = runner.evolve(resume=out, generations=done + 1, outputs=False)
     assert [h["generation"] for h in res.history[0]] == list(range(1, done + 2))
+
+
+@pytest.mark.parametrize("after", [0.2, 1.0, 3.0])
+def test_ctrl_c_during_start_up_is_one_line_and_leaves_a_folder_to_resume_or_none(tmp_path, after):
+    """Whatever the moment (Python start, JAX loading, the model, the first compile), one line, 130."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "r"
+    args = ["evolve", "two_module", "--backend", "mjx", "--population", "4", "--generations", "500"]
+    args += ["--seconds", "0.15", "--out", str(out), "--quiet"]
+    p = subprocess.Popen([sys.executable, "-m", "mtran_jax.cli", *args], stderr=subprocess.PIPE, text=True)
+    time.sleep(after)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=300)
+    last = err.strip().splitlines()[-1]
+    assert p.returncode == 130 and "Traceback" not in err, err[-800:]
+    if (out / "config.json").exists():
+        assert last.endswith(f"resume with mtran evolve --resume {out}"), last
+    else:
+        assert last == "mtran evolve: interrupted: run the same command again" and not out.exists(), last
+    assert not (out / runfolder.LOCK).exists()
