@@ -24,7 +24,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import evolve, genome, runner, settings
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, parse_seeds, script
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),
@@ -34,11 +34,6 @@ CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "thread": ("(e)", 1.23, 7.9),
     "four_legged_b": ("(f)", 1.21, 6.7),
 }
-
-
-def seeds_of(text: str) -> list[int]:
-    a, _, b = text.partition("-")
-    return list(range(int(a), int(b or a) + 1))
 
 
 def plot(path: Path, results: dict) -> None:
@@ -85,7 +80,7 @@ def main(argv=None):
         *args.set,
     ]
     cfg = settings.override(settings.load(args.settings), pairs)
-    seeds = seeds_of(args.seeds)
+    seeds = parse_seeds(args.seeds)
     results, rows = {}, []
     if args.backend == "cpu":
         runner.cpu_only()

@@ -73,7 +73,8 @@ def _settings(args, base=None):
     return S.override(cfg, args.set or [])
 
 
-def _seeds(text: str) -> list[int]:
+def parse_seeds(text: str) -> list[int]:
+    """``--seeds`` text (0-9, 1,3,5) as a list of distinct seeds; bad text is one line."""
     if not text.strip():
         raise MtranError("--seeds '': expected a list like 0-9 or 1,3,5")
     out = []
@@ -259,7 +260,7 @@ def _new_run(args, log):
         config,
         args.out or f"runs/{Path(str(config)).stem}",
         cfg,
-        seeds=_seeds(args.seeds) if args.seeds is not None else None,
+        seeds=parse_seeds(args.seeds) if args.seeds is not None else None,
         backend=runner.pick_backend(args.backend or cfg["run"]["backend"], args.deterministic),
         optimizer=args.optimizer,
         force=args.force,

@@ -223,3 +223,14 @@ def test_physics_study_compares_levers_on_committed_gaits(tmp_path):
     assert rows[0]["keeps"] and rows[0]["median_rel_fitness_change"] == 0.0 and rows[0]["valid"] == 2
     assert not rows[1]["keeps"]  # one solver iteration breaks these gaits (0 of 8 valid at 15 s)
     assert "| box blocks |" in (tmp_path / "physics_study.md").read_text()
+
+
+def test_f_layouts_evolves_each_guess_at_a_tiny_size(tmp_path):
+    from experiments import f_layouts
+
+    args = ["--out", str(tmp_path), "--seeds", "0", "--population", "4", "--generations", "1", "--seconds", "0.3"]
+    f_layouts.main([*args, "--backend", "cpu"])
+    d = json.loads((tmp_path / "f_layouts.json").read_text())
+    assert [r["layout"] for r in d["rows"]] == ["spider_fore_aft", "spider_sideways"]
+    assert all(r["modules"] == 5 for r in d["rows"]) and d["paper"]["speed_cm_s"] == 6.7
+    assert "| spider_sideways | 5 |" in (tmp_path / "f_layouts.md").read_text()
