@@ -112,13 +112,21 @@ def _frozen(config_data: dict, cfg, seeds, backend, optimizer) -> dict:
     }
 
 
-def identity(frozen: dict) -> str:
+def identity(frozen: dict, legacy: bool = False) -> str:
     """A run's identity: a hash of what it was made with (structure, settings but those a resume may
-    change, seeds, backend, optimizer); its checkpoints carry it and no other run adopts them."""
+    change, seeds, backend, optimizer); its checkpoints carry it and no other run adopts them. Settings
+    at their default value are left out, so a version that adds a setting keeps every run's identity;
+    ``legacy``: the hash of every setting, which runs made before that rule carry."""
     import hashlib
 
+    base = S.defaults()
     settings = {
-        ns: {k: v for k, v in d.items() if f"{ns}.{k}" not in RESUMABLE} for ns, d in frozen["settings"].items()
+        ns: {
+            k: v
+            for k, v in d.items()
+            if f"{ns}.{k}" not in RESUMABLE and (legacy or k not in base.get(ns, {}) or v != base[ns][k])
+        }
+        for ns, d in frozen["settings"].items()
     }
     doc = {k: frozen.get(k) for k in ("configuration", "seeds", "backend", "optimizer")} | {"settings": settings}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
@@ -167,6 +175,7 @@ class Setup:
     backend: str
     optimizer: str
     out: Path | None
+    saved: dict | None = None  # a resumed run's config.json as it was on disk
 
 
 def _resume_setup(resume, cfg, seeds, backend, optimizer, generations, held) -> Setup:
@@ -191,7 +200,7 @@ def _resume_setup(resume, cfg, seeds, backend, optimizer, generations, held) -> 
     diffs = _differences(frozen, new)
     if diffs:
         raise MtranError(f"--resume {out}: the run was made with other values of {', '.join(diffs)}")
-    return Setup(frozen["configuration"], cfg_new, frozen["seeds"], frozen["backend"], frozen["optimizer"], out)
+    return Setup(frozen["configuration"], cfg_new, frozen["seeds"], frozen["backend"], frozen["optimizer"], out, frozen)
 
 
 def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, held) -> Setup:
@@ -216,7 +225,8 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
 def _restore(setup: Setup, ckpt, run_id: str, loop: Loop, log) -> Loop:
     """The newest readable checkpoint of the run into ``loop`` (damaged ones skipped, said so)."""
     gen, restored, meta, warnings = ckpt.restore(loop.state)
-    if meta.get("identity", run_id) != run_id:  # runs before identities were kept have none
+    ours = {run_id, identity(setup.saved), identity(setup.saved, legacy=True)}  # config.json as it was on disk
+    if meta.get("identity", run_id) not in ours:  # runs before identities were kept have none
         raise MtranError(
             f"--resume {setup.out}: its checkpoints belong to another run, or config.json was edited since "
             "(structure, settings, seeds, backend or optimizer differ): restore config.json or start a new run"
@@ -249,10 +259,9 @@ def _guarded(step, setup: Setup):
 
 
 def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[list, Loop]:
-    """The run folder's callbacks (config.json written, checkpoints opened and, on resume, restored)."""
+    """The run folder's callbacks (checkpoints opened and, on resume, restored; then config.json written:
+    a refused resume changes nothing)."""
     frozen = _frozen(setup.config_data, setup.cfg, setup.seeds, setup.backend, setup.optimizer)
-    if distributed.is_primary():
-        (setup.out / "config.json").write_text(json.dumps(frozen, indent=1))
     run = setup.cfg["run"]
     ckpt = checkpoint.Checkpoints(setup.out / "checkpoints", run["checkpoint_every"], run["keep_checkpoints"])
     run_id = identity(frozen)
@@ -262,6 +271,8 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
     except BaseException:
         ckpt.close()
         raise
+    if distributed.is_primary():
+        (setup.out / "config.json").write_text(json.dumps(frozen, indent=1))
     return [
         callbacks.MetricsFile(setup.out, setup.seeds),
         callbacks.Checkpointing(ckpt, run["checkpoint_every"], run_id),

@@ -173,3 +173,35 @@ def test_a_run_stops_on_the_criterion_and_can_be_extended(tmp_path):
     assert again.stopped == r.stopped  # the reason is kept in the checkpoint
     more = evolve(resume=tmp_path / "s", generations=3, outputs=False)
     assert [h["generation"] for h in more.history[0]] == [1, 2, 3]
+
+
+def test_runs_of_an_older_version_resume_and_a_refused_resume_changes_nothing(tmp_path, monkeypatch):
+    from mtran_jax import runner
+
+    full = evolve("two_module", tmp_path / "full", tiny(**{"ga.generations": 4}), backend="cpu", outputs=False)
+    # a version whose checkpoints carry the hash of every setting, and which lacked es.population
+    real = runner.identity
+
+    def old_identity(frozen, legacy=False):
+        settings = {
+            ns: {k: v for k, v in d.items() if (ns, k) != ("es", "population")} for ns, d in frozen["settings"].items()
+        }
+        return real(frozen | {"settings": settings}, legacy=True)
+
+    monkeypatch.setattr(runner, "identity", old_identity)
+    evolve("two_module", tmp_path / "old", tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
+    monkeypatch.undo()
+    config = tmp_path / "old" / "config.json"
+    frozen = json.loads(config.read_text())
+    del frozen["settings"]["es"]["population"]
+    config.write_text(json.dumps(frozen))
+    resumed = evolve(resume=tmp_path / "old", generations=4, outputs=False)
+    assert strip(resumed.history) == strip(full.history)
+    # an edit that matters is refused, and the folder is left as it was
+    frozen = json.loads(config.read_text())
+    frozen["settings"]["cpg"]["k"] = 7.0
+    config.write_text(json.dumps(frozen))
+    before = config.read_text()
+    with pytest.raises(MtranError, match="belong to another run, or config.json was edited"):
+        evolve(resume=tmp_path / "old", generations=5, outputs=False)
+    assert config.read_text() == before
