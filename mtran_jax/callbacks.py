@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import distributed
+from . import distributed, runfolder
 from .errors import MtranError
 from .loop import Loop
 from .signals import Signals  # noqa: F401  (a callback too: it stops the loop)
@@ -30,12 +30,15 @@ class Callback:
         pass
 
 
-def write_metrics(out: Path, seeds: list[int], history: list[list[dict]]) -> None:
-    """metrics.jsonl per run (``out/seed_<S>/`` in a batch of several seeds)."""
+def write_metrics(out: Path, seeds: list[int], history: list[list[dict]], generation: int | None = None) -> None:
+    """metrics.jsonl per run (``out/seed_<S>/`` in a batch of several seeds), each written whole."""
     for r, s in enumerate(seeds):
         folder = out if len(seeds) == 1 else out / f"seed_{s}"
-        folder.mkdir(exist_ok=True)
-        (folder / "metrics.jsonl").write_text("".join(json.dumps(h) + "\n" for h in history[r]))
+        try:
+            folder.mkdir(exist_ok=True)
+        except OSError as e:
+            raise MtranError(f"{folder}: cannot make the folder ({e.strerror})") from None
+        runfolder.write(folder / "metrics.jsonl", "".join(json.dumps(h) + "\n" for h in history[r]), generation)
 
 
 class MetricsFile(Callback):
@@ -44,7 +47,7 @@ class MetricsFile(Callback):
 
     def after(self, loop, metrics):
         if distributed.is_primary():
-            write_metrics(self.out, self.seeds, loop.history)
+            write_metrics(self.out, self.seeds, loop.history, loop.generation)
 
 
 class Checkpointing(Callback):
@@ -60,7 +63,13 @@ class Checkpointing(Callback):
         self.ckpt.save(gen, loop.state, meta | {"identity": self.identity}, force=force)
 
     def after(self, loop, metrics):
-        self._save(loop)
+        try:
+            self._save(loop)
+        except OSError as e:  # a full disk or a read-only folder
+            raise MtranError(
+                f"{self.ckpt.dir}: cannot write the checkpoint of generation {loop.generation} ({e.strerror or e}): "
+                "the last complete one stays; resume once it can be written"
+            ) from None
 
     def stopping(self, loop):
         try:

@@ -18,6 +18,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import genome as G
+from .errors import MtranError
 from .genome import Genome
 from .settings import Settings, survivors
 
@@ -42,8 +43,15 @@ class GAState(NamedTuple):
     key: jax.Array  # uint32[2]
 
 
+SYMMETRIC = True  # evolves §V-A's symmetric network (make_config's mirror)
+
+
 def make_config(cfg: Settings, mask: np.ndarray, mirror: tuple | None = None) -> GAConfig:
     ga, lo_hi = cfg["ga"], G.bounds(cfg)
+    num = mask.shape[0]
+    cuts = num * num - 1  # N-point crossover cuts the flattened weight matrix between entries
+    if ga["crossover_points"] > cuts:
+        raise MtranError(f"setting ga.crossover_points: at most {cuts} for {num} CPGs")
     return GAConfig(
         population=ga["population"],
         n_survive=survivors(cfg),

@@ -41,20 +41,21 @@ def network_mask(morph: Morphology, network: str) -> np.ndarray:
     return mask
 
 
+OPTIMIZERS = {"ga": ga, "es": es}  # each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC
+
+
 def make(name: str, cfg, morph: Morphology) -> Optimizer:
+    """The optimizer ``name`` for ``morph`` under ``cfg``; what it cannot do is refused by its capabilities."""
     mask = network_mask(morph, cfg["ga"]["network"])
-    mod = {"ga": ga, "es": es}[name]
-    cuts = morph.num * morph.num - 1  # N-point crossover cuts the flattened weight matrix between entries
-    if name == "ga" and cfg["ga"]["crossover_points"] > cuts:
-        raise MtranError(f"setting ga.crossover_points: at most {cuts} for {morph.name} ({morph.num} CPGs)")
+    mod = OPTIMIZERS[name]
+    extra = {}
     if cfg["ga"]["symmetric"]:
-        if name != "ga":
-            raise MtranError("setting ga.symmetric: only the GA evolves a symmetric network (§V-A)")
+        if not getattr(mod, "SYMMETRIC", False):
+            raise MtranError(f"setting ga.symmetric: the {name} optimizer evolves no symmetric network (§V-A: the GA)")
         if not morph.mirror:
             raise MtranError(f"setting ga.symmetric: configuration {morph.name} has no mirror map")
-        c = ga.make_config(cfg, mask, mirror_tables(morph.mirror, morph.num))
-    else:
-        c = mod.make_config(cfg, mask)
+        extra["mirror"] = mirror_tables(morph.mirror, morph.num)
+    c = mod.make_config(cfg, mask, **extra)
     return Optimizer(
         name,
         c.population,

@@ -19,6 +19,23 @@ LOCK = ".mtran.lock"
 _CONFIG_KEYS = {"configuration", "settings", "seeds", "backend", "optimizer"}
 
 
+def write(path: Path, text: str, generation: int | None = None) -> None:
+    """A run file written whole or not at all (a temporary beside it, then renamed); a full disk or a
+    read-only folder is one line naming the file (and where the run stopped: its checkpoint stays)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        where = (
+            f": stopped at generation {generation}, its last checkpoint kept; resume once it can be written"
+            if generation
+            else ""
+        )
+        raise MtranError(f"{path}: cannot write ({e.strerror or e}){where}") from None
+
+
 def is_run(out: Path) -> bool:
     """Whether ``out`` holds a run's config.json (the keys a run writes, as JSON)."""
     try:

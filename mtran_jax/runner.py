@@ -268,11 +268,11 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
     try:
         if resumed and ckpt.steps():
             loop = _restore(setup, ckpt, run_id, loop, log)
+        if distributed.is_primary():
+            runfolder.write(setup.out / "config.json", json.dumps(frozen, indent=1))
     except BaseException:
         ckpt.close()
         raise
-    if distributed.is_primary():
-        (setup.out / "config.json").write_text(json.dumps(frozen, indent=1))
     return [
         callbacks.MetricsFile(setup.out, setup.seeds),
         callbacks.Checkpointing(ckpt, run["checkpoint_every"], run_id),

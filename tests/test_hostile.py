@@ -156,5 +156,5 @@ def test_more_crossover_points_than_the_genome_has_cuts_is_refused():
 
     morph = morphology.load("two_module")
     cfg = settings.override(settings.defaults(), {"ga.crossover_points": 1000})
-    with pytest.raises(MtranError, match="ga.crossover_points: at most 15 for two_module"):
+    with pytest.raises(MtranError, match="ga.crossover_points: at most 15 for 4 CPGs"):
         optimizers.make("ga", cfg, morph)

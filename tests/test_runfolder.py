@@ -120,3 +120,34 @@ def test_ctrl_c_during_start_up_is_one_line_and_leaves_a_folder_to_resume_or_non
     else:
         assert last == "mtran evolve: interrupted: run the same command again" and not out.exists(), last
     assert not (out / runfolder.LOCK).exists()
+
+
+def test_a_full_disk_is_one_line_and_the_last_checkpoint_resumes(tmp_path, monkeypatch):
+    import errno
+
+    cfg = settings.override(
+        settings.defaults(),
+        {"episode.seconds": 0.3, "ga.population": 4, "ga.generations": 4, "ga.stop_tolerance": 0.0},
+    )
+    full = runner.evolve("two_module", tmp_path / "full", cfg, backend="cpu", outputs=False)
+    from pathlib import Path
+
+    real, writes = Path.write_text, []
+
+    def full_disk(self, text, *args, **kwargs):  # the disk fills after generation 2's files
+        if self.name == ".metrics.jsonl.tmp":
+            writes.append(self)
+            if len(writes) == 3:
+                self.touch()  # a part was written before the disk filled
+                raise OSError(errno.ENOSPC, "No space left on device")
+        return real(self, text, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "write_text", full_disk)
+    with pytest.raises(MtranError, match=r"metrics.jsonl: cannot write \(No space left on device\): stopped at gen"):
+        runner.evolve("two_module", tmp_path / "r", cfg, backend="cpu", outputs=False)
+    monkeypatch.undo()
+    assert len((tmp_path / "r" / "metrics.jsonl").read_text().splitlines()) == 2  # whole, not half-written
+    assert not list((tmp_path / "r").glob(".*.tmp")) and not (tmp_path / "r" / runfolder.LOCK).exists()
+    resumed = runner.evolve(resume=tmp_path / "r", outputs=False)
+    strip = lambda h: [[{k: v for k, v in g.items() if k != "seconds"} for g in run] for run in h]  # noqa: E731
+    assert strip(resumed.history) == strip(full.history)
