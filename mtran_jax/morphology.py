@@ -17,13 +17,13 @@ CPG index = 2*module + joint, joint 0 being the active block's.
 from __future__ import annotations
 
 import dataclasses
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .errors import ConfigurationError, decode_json, read_json
+from .errors import ConfigurationError
+from .registry import Registry
 
 _TOP_KEYS = {"name", "description", "modules", "connections", "notes", "mirror"}
 _MODULE_KEYS = {"name", "active", "passive", "axis", "lattice_angles", "posture"}
@@ -332,9 +332,11 @@ def parse(data: Any, source: str = "configuration") -> Morphology:
     )
 
 
+STRUCTURES = Registry("presets", "preset", ConfigurationError)  # the shipped structures, and any registered
+
+
 def preset_names() -> list[str]:
-    root = resources.files("mtran_jax").joinpath("presets")
-    return sorted(p.name[:-5] for p in root.iterdir() if p.name.endswith(".json"))
+    return STRUCTURES.names()
 
 
 def load(config: str | Path) -> Morphology:
@@ -343,19 +345,6 @@ def load(config: str | Path) -> Morphology:
 
 
 def read(config: str | Path) -> dict:
-    """The decoded JSON of a preset (by name) or a configuration file (by path), through the one reader
-    (``errors.read_json``: UTF-8, size and depth limits)."""
-    if isinstance(config, str) and config in preset_names():
-        text = resources.files("mtran_jax").joinpath("presets", f"{config}.json").read_text()
-        return decode_json(text, config, ConfigurationError)
-    path = Path(config)
-    try:
-        exists = str(config) != "" and (path.exists() or path.is_symlink())
-    except OSError:  # a name longer than the file system allows
-        exists = False
-    if not exists:
-        name = str(config)[:200] or "''"
-        raise ConfigurationError(
-            f"{name}: no such file and no preset of that name (presets: {', '.join(preset_names())})"
-        )
-    return read_json(path, ConfigurationError)
+    """The decoded JSON of a preset (by name: shipped or registered) or a configuration file (by path),
+    through the one reader (``errors.read_json``: UTF-8, size and depth limits)."""
+    return STRUCTURES.load(config)

@@ -15,7 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from .backends import CHOICES as BACKENDS
-from .errors import MtranError, decode_json, read_json
+from .errors import MtranError
+from .registry import Registry
 
 Settings = dict[str, dict[str, Any]]
 
@@ -109,34 +110,20 @@ def override(tree: Settings, pairs: dict[str, Any] | list[str]) -> Settings:
     return out
 
 
+PRESETS = Registry("settings_presets", "settings preset")  # the shipped partial trees, and any registered
+
+
 def presets() -> list[str]:
-    """Names of the settings presets shipped in the package (``--settings NAME``)."""
-    folder = resources.files("mtran_jax").joinpath("settings_presets")
-    return sorted(p.name[: -len(".json")] for p in folder.iterdir() if p.name.endswith(".json"))
+    return PRESETS.names()
 
 
 def from_file(path: str | Path, base: Settings | None = None) -> Settings:
     """Reads a (partial) settings tree from JSON, on top of ``base`` (default: defaults).
 
-    ``path`` is a file, or the name of a shipped preset (``calibrated``). Keys starting with
-    ``_`` are comments.
+    ``path`` is the name of a preset (shipped, e.g. ``calibrated``, or registered), else a file. Keys
+    starting with ``_`` are comments.
     """
-    try:
-        shipped = not Path(path).exists() and str(path) in presets()
-    except OSError:
-        shipped = False
-    if shipped:
-        text = resources.files("mtran_jax").joinpath("settings_presets", f"{path}.json").read_text()
-        data = decode_json(text, f"settings preset {path}")
-    else:
-        try:
-            missing = str(path) == "" or not Path(path).exists()
-        except OSError:
-            missing = True
-        if missing:
-            name = str(path)[:200] or "''"
-            raise MtranError(f"settings file {name}: not found (shipped presets: {', '.join(presets())})")
-        data = read_json(path)
+    data = PRESETS.load(path)
     if isinstance(data, dict):
         data = {k: v for k, v in data.items() if not k.startswith("_")}
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):

@@ -29,7 +29,7 @@ BAD = [
     (["evolve", "two_module", "--time-limit", "-5"], "--time-limit"),
     (["evolve", "two_module", "--time-limit", "inf"], "--time-limit"),
     (["evolve", "two_module", "--seeds", ""], "--seeds ''"),
-    (["evolve", "two_module", "--settings", "calibratd"], "shipped presets: calibrated"),
+    (["evolve", "two_module", "--settings", "calibratd"], "no settings preset of that name (calibrated, fig5_fit)"),
     (["evolve", "two_module", "--backend", "warp", "--deterministic"], "not bitwise repeatable"),
     (["evolve", "two_module", "--set", "run.backend=warp", "--deterministic"], "not bitwise repeatable"),
     (["evolve", "two_module", "--backend", "vortex"], "invalid choice: 'vortex'"),

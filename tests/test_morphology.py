@@ -222,3 +222,20 @@ def test_rooting_the_tree_at_its_centre_keeps_the_robot_the_same(name):
     np.testing.assert_allclose(
         _pairwise_distances(morph, "centre", angles), _pairwise_distances(morph, "first", angles), atol=1e-12
     )
+
+
+def test_structures_and_settings_presets_share_one_registry(tmp_path):
+    from mtran_jax import settings
+    from mtran_jax.errors import MtranError
+
+    assert {"four_legged", "wheel", "two_module"} <= set(morphology.preset_names())
+    morphology.STRUCTURES.register("my_pair", morphology.read("two_module") | {"name": "my_pair"})
+    assert morphology.load("my_pair").num == 4 and "my_pair" in morphology.preset_names()
+    with pytest.raises(MtranError, match="wheel: a shipped name"):
+        morphology.STRUCTURES.register("wheel", {})
+    settings.PRESETS.register("soft_motor", {"motor": {"stall_torque": 1.0}})
+    assert settings.from_file("soft_motor")["motor"]["stall_torque"] == 1.0
+    (tmp_path / "mine.json").write_text('{"cpg": {"k": 7.0}}')
+    assert settings.from_file(str(tmp_path / "mine.json"))["cpg"]["k"] == 7.0  # else a path
+    with pytest.raises(MtranError, match="no such file and no settings preset of that name .*soft_motor"):
+        settings.from_file("soft_motr")
