@@ -35,3 +35,34 @@ def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
             f"setting {key}: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
             f"this machine has {have / 2**30:,.1f} GiB: lower {key} (or the number of seeds)"
         )
+
+
+def device_bytes() -> int | None:
+    """The first local accelerator's memory for arrays (None on a CPU, whose arrays are host memory)."""
+    import jax
+
+    dev = jax.local_devices()[0]
+    if dev.platform == "cpu":
+        return None
+    stats = dev.memory_stats() or {}
+    return stats.get("bytes_limit")
+
+
+def check_device(mjm, cfg: Settings, runs: int, optimizer: str, backend: str) -> None:
+    """Refuse a batch whose MJX state would not fit in the GPU's memory: twice the bytes of one world's
+    MJX data per individual (measured peaks: 1.08x for mjx, 1.6x for warp on (a) at 16,384)."""
+    have = device_bytes()
+    if have is None:
+        return
+    import jax
+    import numpy as np
+    from mujoco import mjx
+
+    per = sum(np.asarray(x).nbytes for x in jax.tree.leaves(mjx.make_data(mjm)) if hasattr(x, "nbytes"))
+    key, pop = population(cfg, optimizer)
+    n = pop * runs
+    if 2 * per * n > 0.9 * have:
+        raise MtranError(
+            f"setting {key}: {n:,} individuals need about {2 * per * n / 2**30:,.1f} GiB of device memory on the "
+            f"{backend} backend, the device has {have / 2**30:,.1f} GiB: lower {key} (or the number of seeds)"
+        )

@@ -373,6 +373,8 @@ def _build(setup: Setup, morph) -> tuple:
     island = (cfg["island"]["interval"], cfg["island"]["migrants"]) if len(setup.seeds) > 1 else (0, 0)
     if island[0] > 0 and opt.migrate is None:
         raise MtranError(f"setting island.interval: the {setup.optimizer} optimizer has no population to migrate")
+    if setup.backend != "cpu":
+        memory.check_device(mjm, cfg, len(setup.seeds), setup.optimizer, setup.backend)
     sizes = _sizes(setup.backend, mjm, cfg["physics"])
     sim = make_backend(setup.backend, mjm, episode.make_episode(mjm, morph, cfg), cfg["run"]["devices"], sizes)
     return sim, opt, _guarded(make_step(opt, sim, island), setup)

@@ -158,3 +158,13 @@ def test_more_crossover_points_than_the_genome_has_cuts_is_refused():
     cfg = settings.override(settings.defaults(), {"ga.crossover_points": 1000})
     with pytest.raises(MtranError, match="ga.crossover_points: at most 15 for 4 CPGs"):
         optimizers.make("ga", cfg, morph)
+
+
+def test_a_batch_beyond_the_gpus_memory_is_refused_with_the_estimate(tmp_path, monkeypatch):
+    from mtran_jax import memory
+
+    monkeypatch.setattr(memory, "device_bytes", lambda: 10 * 2**20)  # a GPU of 10 MiB
+    cfg = settings.override(settings.defaults(), {"ga.population": 4096, "episode.seconds": 0.15})
+    with pytest.raises(MtranError, match=r"ga.population: 4,096 individuals need about [\d.]+ GiB of device memory"):
+        runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
+    assert not (tmp_path / "r").exists()  # refused before anything was written
