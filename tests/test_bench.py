@@ -44,7 +44,7 @@ def test_cost_model_and_plot_run_at_a_tiny_size(tmp_path):
     d = json.loads((tmp_path / "cost_model.json").read_text())
     assert [r["modules"] for r in d["rows"]] == [2, 3] and all(r["steps_per_s"] > 0 for r in d["rows"])
     assert (tmp_path / "cost_model.png").exists()
-    # the GPU points of three sessions in one plot: a log's JSON lines (its throughput rows left out) and a JSON
+    # the GPU points of three device calls in one plot: a log's JSON lines (its throughput rows left out) and a JSON
     fixtures = Path(__file__).resolve().parent / "fixtures"
     logs = [fixtures / "cost_model_log.txt", fixtures / "cost_model_h100.json"]
     merged = cost_model.main(["--merge", *map(str, logs), "--out", str(tmp_path / "m")])

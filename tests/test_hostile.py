@@ -1,5 +1,5 @@
 """Hostile input: every reader and setting ends bad input with one line (an MtranError naming the file,
-key or range), never another exception; classes of the hostile-input issue, cases of our own."""
+key or range), never another exception: one test per class of bad input, with cases of our own."""
 
 import json
 
