@@ -87,7 +87,7 @@ def time_mjx(mjm, ep, pop, repeats: int, devices: int = 0, impl: str = "mjx", cf
     """An mjx-family backend (``impl``: mjx or warp): compile (lower + compile, the start state and Warp's
     kernel loads included) apart from the best of ``repeats`` steady runs."""
     local = jax.local_devices()
-    sizes = runner._sizes(impl, mjm, cfg["physics"]) if cfg else None
+    sizes = runner.pool_sizes(impl, mjm, cfg) if cfg else None
     ev = backends.make(impl, mjm, ep, local[: devices or len(local)], sizes)
     t0 = time.perf_counter()
     compiled = ev.evaluate_with_overflow.lower(pop).compile()

@@ -58,7 +58,7 @@ def _settings(args, base=None):
     pairs = {}
     if getattr(args, "paper", False):
         pairs.update(PAPER)
-    optimizer = getattr(args, "optimizer", None) or cfg["run"]["optimizer"]
+    optimizer = getattr(args, "optimizer", None) or S.typed(cfg).run.optimizer
     for key, opt in (
         (S.population(cfg, optimizer)[0], "population"),
         ("ga.generations", "generations"),
@@ -212,7 +212,9 @@ def _intended_backend(args) -> str:
             return json.loads((Path(args.resume) / "config.json").read_text())["backend"]
         except (OSError, ValueError, KeyError, TypeError):
             return "auto"  # evolve reports the bad folder
-    return _settings(args)["run"]["backend"]
+    from .settings import typed
+
+    return typed(_settings(args)).run.backend
 
 
 def _resume(args, log):
@@ -239,7 +241,7 @@ def _resume(args, log):
 
 
 def _new_run(args, log):
-    from . import runner
+    from . import runner, settings
     from .morphology import load
 
     config = DEFAULT_JOB["config"] if args.config is None else args.config
@@ -261,7 +263,7 @@ def _new_run(args, log):
         args.out or f"runs/{Path(str(config)).stem}",
         cfg,
         seeds=parse_seeds(args.seeds) if args.seeds is not None else None,
-        backend=runner.pick_backend(args.backend or cfg["run"]["backend"], args.deterministic),
+        backend=runner.pick_backend(args.backend or settings.typed(cfg).run.backend, args.deterministic),
         optimizer=args.optimizer,
         force=args.force,
         progress=not args.quiet,

@@ -10,6 +10,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
+from .settings import typed
+
 
 class CPGParams(NamedTuple):
     """Table I constants."""
@@ -26,7 +28,9 @@ class CPGParams(NamedTuple):
 
 
 def params_from(settings) -> CPGParams:
-    return CPGParams(**{f: float(settings["cpg"][f]) for f in CPGParams._fields})
+    """Table I's constants from a settings tree's ``cpg`` namespace."""
+    c = typed(settings).cpg
+    return CPGParams(**{f: float(getattr(c, f)) for f in CPGParams._fields})
 
 
 def coupling(feed: jax.Array, num: int) -> jax.Array:

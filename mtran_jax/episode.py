@@ -28,7 +28,7 @@ import numpy as np
 from . import cpg, fitness
 from .genome import Genome
 from .morphology import Morphology
-from .settings import Settings, control_steps, substeps
+from .settings import Settings, control_steps, substeps, typed
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -69,32 +69,32 @@ def make_episode(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> Episo
     force_adr = [int(mjm.sensor(f"{n}_force").adr[0]) for n in morph.joint_names()]
     if force_adr != list(range(force_adr[0], force_adr[0] + morph.num)):
         raise ValueError("the actuator force sensors must be consecutive, in CPG order")
-    n_ctrl = control_steps(cfg)
-    mot = cfg["motor"]
+    n_ctrl, t = control_steps(cfg), typed(cfg)
+    mot, ep, phy = t.motor, t.episode, t.physics
     return Episode(
         n_ctrl=n_ctrl,
         n_sub=substeps(cfg),
-        control_dt=cfg["episode"]["control_dt"],
-        timestep=cfg["physics"]["timestep"],
+        control_dt=ep.control_dt,
+        timestep=phy.timestep,
         qadr=np.array([mjm.jnt_qposadr[j] for j in jids]),
         dadr=np.array([mjm.jnt_dofadr[j] for j in jids]),
         nominal=morph.posture_rad().astype(np.float32),
         num=morph.num,
         cpg=cpg.params_from(cfg),
-        coeffs=(cfg["fitness"]["a"], cfg["fitness"]["b"], cfg["fitness"]["c"]),
-        heading=cfg["episode"]["heading"],
+        coeffs=(t.fitness.a, t.fitness.b, t.fitness.c),
+        heading=ep.heading,
         count_from=n_ctrl // 2,
-        height_limit=cfg["episode"]["com_height_limit"],
-        speed_limit=cfg["episode"]["speed_limit"],
-        stall_torque=mot["stall_torque"],
-        no_load_speed=mot["no_load_speed"],
-        ctrl_limit=mot["ctrl_limit"],
-        servo_kp=mot["servo_kp"],
-        servo_kd=mot["servo_kd"],
+        height_limit=ep.com_height_limit,
+        speed_limit=ep.speed_limit,
+        stall_torque=mot.stall_torque,
+        no_load_speed=mot.no_load_speed,
+        ctrl_limit=mot.ctrl_limit,
+        servo_kp=mot.servo_kp,
+        servo_kd=mot.servo_kd,
         com_adr=int(mjm.sensor("com").adr[0]),
         force_adr=force_adr[0],
-        unroll=cfg["physics"]["unroll"],
-        unroll_substeps=cfg["physics"]["unroll_substeps"],
+        unroll=phy.unroll,
+        unroll_substeps=phy.unroll_substeps,
     )
 
 

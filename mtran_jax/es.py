@@ -16,6 +16,7 @@ import numpy as np
 import optax
 
 from .genome import Genome
+from .settings import typed
 
 
 class ESConfig(NamedTuple):
@@ -38,9 +39,9 @@ def make_config(cfg, mask) -> ESConfig:
     from .genome import bounds
 
     lo, hi = bounds(cfg)
-    pop = 1 + 2 * ((cfg["es"]["population"] - 1) // 2)
-    es = cfg["es"]
-    return ESConfig(pop, es["sigma"], es["learning_rate"], es["weight_scale"], lo, hi, np.asarray(mask, np.int8))
+    es = typed(cfg).es
+    pop = 1 + 2 * ((es.population - 1) // 2)
+    return ESConfig(pop, es.sigma, es.learning_rate, es.weight_scale, lo, hi, np.asarray(mask, np.int8))
 
 
 def _optimizer(cfg: ESConfig):

@@ -47,7 +47,7 @@ def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend:
     """Fitness, speed (m/s), CPG frequency (Hz) and validity of each genome under ``cfg`` on ``backend``."""
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     sim = runner.make_backend(
-        backend, mjm, episode.make_episode(mjm, morph, cfg), sizes=runner._sizes(backend, mjm, cfg["physics"])
+        backend, mjm, episode.make_episode(mjm, morph, cfg), sizes=runner.pool_sizes(backend, mjm, cfg)
     )
     m = jax.device_get(sim.evaluate(genomes))
     sim.close()

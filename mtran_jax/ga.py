@@ -20,7 +20,7 @@ import numpy as np
 from . import genome as G
 from .errors import MtranError
 from .genome import Genome
-from .settings import Settings, survivors
+from .settings import Settings, survivors, typed
 
 
 class GAConfig(NamedTuple):
@@ -47,20 +47,20 @@ SYMMETRIC = True  # evolves §V-A's symmetric network (make_config's mirror)
 
 
 def make_config(cfg: Settings, mask: np.ndarray, mirror: tuple | None = None) -> GAConfig:
-    ga, lo_hi = cfg["ga"], G.bounds(cfg)
-    num = mask.shape[0]
+    t, lo_hi = typed(cfg), G.bounds(cfg)
+    ga, num = t.ga, mask.shape[0]
     cuts = num * num - 1  # N-point crossover cuts the flattened weight matrix between entries
-    if ga["crossover_points"] > cuts:
+    if ga.crossover_points > cuts:
         raise MtranError(f"setting ga.crossover_points: at most {cuts} for {num} CPGs")
     return GAConfig(
-        population=ga["population"],
+        population=ga.population,
         n_survive=survivors(cfg),
-        m_rate=ga["m_rate"],
-        crossover_points=ga["crossover_points"],
-        init_sigma=ga["init_sigma"],
-        weight_mutation=ga["weight_mutation"],
-        alpha=cfg["undx"]["alpha"],
-        beta=cfg["undx"]["beta"],
+        m_rate=ga.m_rate,
+        crossover_points=ga.crossover_points,
+        init_sigma=ga.init_sigma,
+        weight_mutation=ga.weight_mutation,
+        alpha=t.undx.alpha,
+        beta=t.undx.beta,
         lo=lo_hi[0],
         hi=lo_hi[1],
         mask=np.asarray(mask, np.int8),

@@ -8,6 +8,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .settings import typed
+
 
 class Genome(NamedTuple):
     weights: jax.Array  # int8 (..., num, num), zero diagonal
@@ -16,9 +18,9 @@ class Genome(NamedTuple):
 
 def bounds(settings) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper bounds of (u1, v1, u2, v2): u in [-8, 8], v in [0, 3]."""
-    c = settings["cpg"]
-    lo = np.array([c["u_min"], c["v_min"], c["u_min"], c["v_min"]], np.float32)
-    hi = np.array([c["u_max"], c["v_max"], c["u_max"], c["v_max"]], np.float32)
+    c = typed(settings).cpg
+    lo = np.array([c.u_min, c.v_min, c.u_min, c.v_min], np.float32)
+    hi = np.array([c.u_max, c.v_max, c.u_max, c.v_max], np.float32)
     return lo, hi
 
 

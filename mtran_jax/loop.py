@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import distributed, fitness, optimizers
+from . import distributed, fitness, optimizers, settings
 from .genome import Genome
 
 
@@ -160,7 +160,8 @@ def _record(loop: Loop, gm: dict, tolerance: float, window: int) -> None:
 
 def train(step: Callable, loop: Loop, total: int, cfg, callbacks: Sequence[Callback] = ()) -> Loop:
     """Generations until ``total``, every run stopped, or a callback's reason; returns the loop."""
-    tolerance, window = cfg["ga"]["stop_tolerance"], cfg["ga"]["stop_window"]
+    ga = settings.typed(cfg).ga
+    tolerance, window = ga.stop_tolerance, ga.stop_window
     try:
         while loop.generation < total and bool(np.any(loop.active)):
             loop.reason = next((r for cb in callbacks if (r := cb.before(loop)) is not None), None)

@@ -17,7 +17,7 @@ import numpy as np
 
 from .errors import ConfigurationError
 from .morphology import Morphology
-from .settings import Settings, defaults
+from .settings import Settings, defaults, typed
 
 # Terrain friction (sliding) and heights: our choices, stated in README. The ground has geom
 # priority 1, so its friction is the contact's (MuJoCo would otherwise take the larger).
@@ -134,13 +134,14 @@ def tree_root(morph: Morphology, where: str = "first") -> int:
 class _Writer:
     def __init__(self, morph: Morphology, cfg: Settings):
         self.morph, self.cfg = morph, cfg
-        mod, mot, phy = cfg["module"], cfg["motor"], cfg["physics"]
-        self.pitch = mod["pitch"]
-        self.h = mod["pitch"] / 2 - mod["shrink"]
+        t = typed(cfg)
+        mod, mot, phy = t.module, t.motor, t.physics
+        self.pitch = mod.pitch
+        self.h = mod.pitch / 2 - mod.shrink
         self.blocks, self.links = _poses(morph, self.pitch)
         self.edges, self.closures = _spanning_tree(morph)
         self.children = _adjacency(self.edges)
-        self.mot, self.phy = mot, phy
+        self.mod, self.mot, self.phy = mod, mot, phy
         self.lines: list[str] = []
         self.visited: set[int] = set()
         self.sites: list[str] = []
@@ -155,19 +156,19 @@ class _Writer:
         self.lines.append(
             f'{indent}<joint name="{jn}" type="hinge" pos="{_fmt(pos)}" axis="{_fmt(axis)}" '
             f'ref="{lat:.9g}" range="{-math.pi / 2:.9g} {math.pi / 2:.9g}" limited="true" '
-            f'armature="{self.mot["armature"]:.6g}" damping="{self.mot["damping"]:.6g}" '
-            f'frictionloss="{self.mot["frictionloss"]:.6g}"/>'
+            f'armature="{self.mot.armature:.6g}" damping="{self.mot.damping:.6g}" '
+            f'frictionloss="{self.mot.frictionloss:.6g}"/>'
         )
 
     def block_geoms(self, node: int, indent: str) -> None:
-        mass = self.cfg["module"]["mass_active" if node % 2 == 0 else "mass_passive"]
+        mass = self.mod.mass_active if node % 2 == 0 else self.mod.mass_passive
         h = self.h
         xc = (2 * h / 3) / (4 + math.pi)  # centroid of the D shape along its end normal
         inert = mass * (2.0 / 3.0) * (self.pitch / 2) ** 2  # a solid cube of the cell
         rgba = "0.85 0.35 0.2 1" if node % 2 == 0 else "0.25 0.45 0.85 1"
         L = self.lines
         L.append(f'{indent}<inertial pos="{xc:.6g} 0 0" mass="{mass:.6g}" diaginertia="{_fmt([inert] * 3)}"/>')
-        if self.phy["collision"] == "mesh":
+        if self.phy.collision == "mesh":
             L.append(f'{indent}<geom name="{self.name(node)}" class="block" type="mesh" mesh="block" rgba="{rgba}"/>')
         else:
             L.append(
@@ -211,7 +212,7 @@ class _Writer:
         ind = indent + "  "
         axis_pt = lpose[1].T @ (pose[0] - lpose[0])
         self.joint(node, axis_pt, [0, -1, 0], ind)  # link turns about -a: the block turns +a
-        mass = self.cfg["module"]["mass_link"]
+        mass = self.mod.mass_link
         p = self.pitch
         sx, sy, sz = p, 0.4 * p, 0.24 * p  # the link as a solid box between the axes
         inert = [mass * (sy**2 + sz**2) / 12, mass * (sx**2 + sz**2) / 12, mass * (sx**2 + sy**2) / 12]
@@ -226,9 +227,9 @@ class _Writer:
 
 
 def _terrain(cfg: Settings) -> list[str]:
-    phy = cfg["physics"]
-    terrain = phy["terrain"]
-    fr = TERRAIN_FRICTION.get(terrain, 1.0) * phy["friction"]
+    phy = typed(cfg).physics
+    terrain = phy.terrain
+    fr = TERRAIN_FRICTION.get(terrain, 1.0) * phy.friction
     fric = f"{fr:.6g} 0.005 0.0001"
     if terrain in ("slope_up", "slope_down"):
         ang = math.radians(SLOPE_DEG) * (1 if terrain == "slope_up" else -1)
@@ -236,7 +237,7 @@ def _terrain(cfg: Settings) -> list[str]:
         return [f'<geom name="floor" class="ground" type="plane" size="0 0 0.05" quat="{_fmt(q)}" friction="{fric}"/>']
     out = [f'<geom name="floor" class="ground" type="plane" size="0 0 0.05" friction="{fric}"/>']
     if terrain == "uneven":
-        rng = np.random.default_rng(phy["terrain_seed"])
+        rng = np.random.default_rng(phy.terrain_seed)
         k = 0
         for ix in range(-12, 13):
             for iy in range(-12, 13):
@@ -266,7 +267,7 @@ def check_depth(morph: Morphology, root: int, how: str) -> None:
 
 def _parts(morph: Morphology, w: _Writer, mot, root: int, connection_sensors: bool) -> tuple[list, list, list, list]:
     """(actuators, contact excludes, loop welds, sensors) as MJCF lines."""
-    ts, w0, lim = mot["stall_torque"], mot["no_load_speed"], mot["ctrl_limit"]
+    ts, w0, lim = mot.stall_torque, mot.no_load_speed, mot.ctrl_limit
     actuators = [
         f'    <general name="{jn}" joint="{jn}" gaintype="fixed" gainprm="{ts:.6g}" biastype="affine" '
         f'biasprm="0 0 {-ts / w0:.9g}" ctrllimited="true" ctrlrange="{-lim:.6g} {lim:.6g}"/>'
@@ -289,12 +290,12 @@ def _parts(morph: Morphology, w: _Writer, mot, root: int, connection_sensors: bo
 
 def _head(phy, robot_mask, verts) -> list[str]:
     """The MJCF from the model tag to the open worldbody: options, defaults, assets, light."""
-    integ = {"euler": "Euler", "implicitfast": "implicitfast", "rk4": "RK4", "implicit": "implicit"}[phy["integrator"]]
-    solver = {"newton": "Newton", "cg": "CG"}[phy["solver"]]
+    integ = {"euler": "Euler", "implicitfast": "implicitfast", "rk4": "RK4", "implicit": "implicit"}[phy.integrator]
+    solver = {"newton": "Newton", "cg": "CG"}[phy.solver]
     return [
         '  <compiler angle="radian" autolimits="true"/>',
-        f'  <option timestep="{phy["timestep"]:.6g}" integrator="{integ}" solver="{solver}" '
-        f'iterations="{phy["iterations"]}" ls_iterations="{phy["ls_iterations"]}" cone="pyramidal"/>',
+        f'  <option timestep="{phy.timestep:.6g}" integrator="{integ}" solver="{solver}" '
+        f'iterations="{phy.iterations}" ls_iterations="{phy.ls_iterations}" cone="pyramidal"/>',
         '  <visual><global offwidth="640" offheight="480"/></visual>',
         "  <default>",
         f'    <geom contype="{robot_mask[0]}" conaffinity="{robot_mask[1]}" condim="3" friction="1 0.005 0.0001"/>',
@@ -326,15 +327,15 @@ def build_xml(
     """
     cfg = cfg or defaults()
     w = _Writer(morph, cfg)
-    phy = cfg["physics"]
-    root = tree_root(morph, phy["root"])
-    check_depth(morph, root, phy["root"])
+    phy = typed(cfg).physics
+    root = tree_root(morph, phy.root)
+    check_depth(morph, root, phy.root)
     w.body(root, None, "    ", None, None)
     if len(w.visited) != morph.num + len(morph.modules):
         raise ConfigurationError(f"{morph.name}: structure falls apart (tree did not reach every block)")
-    actuators, excludes, equality, sensors = _parts(morph, w, cfg["motor"], root, connection_sensors)
+    actuators, excludes, equality, sensors = _parts(morph, w, typed(cfg).motor, root, connection_sensors)
     xml = [f"<mujoco model={quoteattr(morph.name)}>"]
-    xml += _head(phy, (3, 3) if phy["module_collision"] else (2, 1), _d_shape(w.h))
+    xml += _head(phy, (3, 3) if phy.module_collision else (2, 1), _d_shape(w.h))
     xml += [*("    " + t for t in _terrain(cfg)), *w.lines, "  </worldbody>"]
     xml += ["  <contact>", *excludes, "  </contact>"]
     if equality:

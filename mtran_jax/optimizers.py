@@ -18,6 +18,7 @@ from . import es, ga
 from .errors import MtranError
 from .genome import allowed, mirror_tables
 from .morphology import Morphology
+from .settings import typed
 
 
 class Optimizer(NamedTuple):
@@ -46,10 +47,11 @@ OPTIMIZERS = {"ga": ga, "es": es}  # each module: make_config, init, ask, tell; 
 
 def make(name: str, cfg, morph: Morphology) -> Optimizer:
     """The optimizer ``name`` for ``morph`` under ``cfg``; what it cannot do is refused by its capabilities."""
-    mask = network_mask(morph, cfg["ga"]["network"])
+    ga = typed(cfg).ga
+    mask = network_mask(morph, ga.network)
     mod = OPTIMIZERS[name]
     extra = {}
-    if cfg["ga"]["symmetric"]:
+    if ga.symmetric:
         if not getattr(mod, "SYMMETRIC", False):
             raise MtranError(f"setting ga.symmetric: the {name} optimizer evolves no symmetric network (§V-A: the GA)")
         if not morph.mirror:

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis, episode, genome, mjcf, simulate
+from .settings import typed
 
 
 def write_run(out: Path, morph, cfg, result, log, video: bool = True) -> None:
@@ -40,7 +41,7 @@ def write_run(out: Path, morph, cfg, result, log, video: bool = True) -> None:
         analysis.plot_trajectory(folder / "gait.png", traj, morph.joint_names(), f"{morph.name}: best gait")
         if multi:
             analysis.plot_fitness(folder / "fitness.png", [h], [f"seed {b['seed']}"], morph.name)
-        if video and cfg["episode"]["seconds"] > 0:
+        if video and typed(cfg).episode.seconds > 0:
             try:
                 from . import render
 

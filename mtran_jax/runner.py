@@ -50,13 +50,14 @@ class Result:
     interrupted_at: int | None = None  # the generation a signal stopped the run at (checkpointed there)
 
 
-def _sizes(backend: str, mjm, phy):
-    """warp's contact and constraint-row sizes from the settings (0: from the structure)."""
+def pool_sizes(backend: str, mjm, cfg: S.Settings):
+    """warp's contact and constraint-row sizes from the settings (0: from the structure); None else."""
     if backend != "warp":
         return None
     from .rollout import warp_sizes
 
-    return warp_sizes(mjm, phy["contacts"], phy["rows"])
+    phy = S.typed(cfg).physics
+    return warp_sizes(mjm, phy.contacts, phy.rows)
 
 
 def versions() -> dict:
@@ -209,17 +210,18 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
     if generations is not None:
         cfg = S.override(cfg, {"ga.generations": generations})
     config_data = morphology.read(config if config is not None else "four_legged")
-    seeds = list(seeds if seeds is not None else [cfg["run"]["seed"]])
-    optimizer = optimizer or cfg["run"]["optimizer"]
+    t = S.typed(cfg)
+    seeds = list(seeds if seeds is not None else [t.run.seed])
+    optimizer = optimizer or t.run.optimizer
     morph = morphology.parse(config_data, str(config_data.get("name", config)))
-    mjcf.check_depth(morph, mjcf.tree_root(morph, cfg["physics"]["root"]), cfg["physics"]["root"])
+    mjcf.check_depth(morph, mjcf.tree_root(morph, t.physics.root), t.physics.root)
     memory.check(morph.num, cfg, len(seeds), optimizer)
     if out is not None:
         out = Path(out)
         if distributed.is_primary():
             held.append(runfolder.claim(out))
             runfolder.prepare(out, force)
-    return Setup(config_data, cfg, seeds, pick_backend(backend or cfg["run"]["backend"]), optimizer, out)
+    return Setup(config_data, cfg, seeds, pick_backend(backend or t.run.backend), optimizer, out)
 
 
 def _restore(setup: Setup, ckpt, run_id: str, loop: Loop, log) -> Loop:
@@ -262,8 +264,8 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
     """The run folder's callbacks (checkpoints opened and, on resume, restored; then config.json written:
     a refused resume changes nothing)."""
     frozen = _frozen(setup.config_data, setup.cfg, setup.seeds, setup.backend, setup.optimizer)
-    run = setup.cfg["run"]
-    ckpt = checkpoint.Checkpoints(setup.out / "checkpoints", run["checkpoint_every"], run["keep_checkpoints"])
+    run = S.typed(setup.cfg).run
+    ckpt = checkpoint.Checkpoints(setup.out / "checkpoints", run.checkpoint_every, run.keep_checkpoints)
     run_id = identity(frozen)
     try:
         if resumed and ckpt.steps():
@@ -275,7 +277,7 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
         raise
     return [
         callbacks.MetricsFile(setup.out, setup.seeds),
-        callbacks.Checkpointing(ckpt, run["checkpoint_every"], run_id),
+        callbacks.Checkpointing(ckpt, run.checkpoint_every, run_id),
     ], loop
 
 
@@ -337,12 +339,12 @@ def evolve(
             cbs, loop = _folder_callbacks(setup, loop, resume is not None, log)
         loop = _continue(setup, loop, generations, resume is not None)
         cbs += [callbacks.Overflow(getattr(sim, "sizes", None), log)] + (
-            [callbacks.Progress(cfg["ga"]["generations"])] if progress else []
+            [callbacks.Progress(S.typed(cfg).ga.generations)] if progress else []
         )
         cbs += [callbacks.TimeLimit(time_limit, started, loop.generation)] if time_limit is not None else []
         signals.check()
         trained = True
-        loop = train(step, loop, cfg["ga"]["generations"], cfg, cbs + [signals])
+        loop = train(step, loop, S.typed(cfg).ga.generations, cfg, cbs + [signals])
     finally:
         sim.close()
         for cb in cbs if not trained else []:  # a start that failed: the checkpoints closed, nothing saved
@@ -370,13 +372,14 @@ def _build(setup: Setup, morph) -> tuple:
     cfg = setup.cfg
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     opt = optimizers.make(setup.optimizer, cfg, morph)
-    island = (cfg["island"]["interval"], cfg["island"]["migrants"]) if len(setup.seeds) > 1 else (0, 0)
+    t = S.typed(cfg)
+    island = (t.island.interval, t.island.migrants) if len(setup.seeds) > 1 else (0, 0)
     if island[0] > 0 and opt.migrate is None:
         raise MtranError(f"setting island.interval: the {setup.optimizer} optimizer has no population to migrate")
     if setup.backend != "cpu":
         memory.check_device(mjm, cfg, len(setup.seeds), setup.optimizer, setup.backend)
-    sizes = _sizes(setup.backend, mjm, cfg["physics"])
-    sim = make_backend(setup.backend, mjm, episode.make_episode(mjm, morph, cfg), cfg["run"]["devices"], sizes)
+    sizes = pool_sizes(setup.backend, mjm, cfg)
+    sim = make_backend(setup.backend, mjm, episode.make_episode(mjm, morph, cfg), t.run.devices, sizes)
     return sim, opt, _guarded(make_step(opt, sim, island), setup)
 
 
@@ -387,7 +390,7 @@ def _where(backend: str) -> str:
 
 def _continue(setup: Setup, loop: Loop, generations: int | None, resumed: bool) -> Loop:
     """A resumed run's generations checked; a run that stopped on its rule and is given more restarts."""
-    total, done = setup.cfg["ga"]["generations"], loop.generation
+    total, done = S.typed(setup.cfg).ga.generations, loop.generation
     if resumed and total < done:
         raise MtranError(f"--generations {total}: the run in {setup.out} has done {done} already")
     if resumed and generations is not None and not bool(np.any(loop.active)) and done < total:

@@ -8,6 +8,7 @@ A run freezes its tree and saves it beside its checkpoints.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 from importlib import resources
@@ -37,6 +38,26 @@ def defaults() -> Settings:
     """The default tree (Table I, Table III and our documented choices)."""
     text = resources.files("mtran_jax").joinpath("defaults.json").read_text()
     return json.loads(text)
+
+
+def _typed_classes() -> tuple[type, dict[str, type]]:
+    """Frozen dataclasses generated from defaults.json: one per namespace (its keys, typed by their
+    default values), and ``Typed`` holding one of each."""
+    per = {
+        ns: dataclasses.make_dataclass(ns.title(), [(k, type(v)) for k, v in keys.items()], frozen=True)
+        for ns, keys in defaults().items()
+    }
+    return dataclasses.make_dataclass("Typed", [(ns, cls) for ns, cls in per.items()], frozen=True), per
+
+
+Typed, _NAMESPACES = _typed_classes()
+
+
+def typed(tree: Settings) -> Typed:
+    """The tree as frozen, typed namespaces (``typed(cfg).ga.population``), checked first; the tree
+    itself stays the JSON a run saves."""
+    validate(tree)
+    return Typed(**{ns: cls(**tree[ns]) for ns, cls in _NAMESPACES.items()})
 
 
 def _coerce(key: str, value: Any, default: Any) -> Any:

@@ -168,3 +168,19 @@ def test_a_batch_beyond_the_gpus_memory_is_refused_with_the_estimate(tmp_path, m
     with pytest.raises(MtranError, match=r"ga.population: 4,096 individuals need about [\d.]+ GiB of device memory"):
         runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
     assert not (tmp_path / "r").exists()  # refused before anything was written
+
+
+def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():
+    import dataclasses
+
+    tree = settings.defaults()
+    t = settings.typed(tree)
+    for ns, keys in tree.items():
+        assert [f.name for f in dataclasses.fields(getattr(t, ns))] == list(keys)  # every key, in order
+    assert t.ga.population == 150 and t.motor.stall_torque == 1.9 and t.run.backend == "auto"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        t.ga.population = 10
+    bad = settings.defaults()
+    bad["ga"]["s_rate"] = 2.0  # a tree edited behind override's back is still checked
+    with pytest.raises(MtranError, match="ga.s_rate: must be in"):
+        settings.typed(bad)
