@@ -35,7 +35,7 @@ from . import (
 )
 from . import settings as S
 from .errors import MtranError
-from .loop import Loop, RunState, init_state, make_step, train  # noqa: F401  (RunState: for scripts)
+from .loop import Loop, init_state, make_step, train
 
 RESUMABLE = {"ga.generations", "run.devices"}  # settings a resumed run may change
 
@@ -182,10 +182,9 @@ class Setup:
 def _resume_setup(resume, cfg, seeds, backend, optimizer, generations, held) -> Setup:
     """The run in ``resume``, with what the caller changed on top; anything that matters is refused."""
     out = Path(resume)
-    try:
-        frozen = json.loads((out / "config.json").read_text())
-    except (OSError, json.JSONDecodeError) as e:
-        raise MtranError(f"--resume {out}: not a run folder ({type(e).__name__})") from None
+    if not runfolder.is_run(out):
+        raise MtranError(f"--resume {out}: not a run folder (no config.json that a run wrote)")
+    frozen = json.loads((out / "config.json").read_text())
     if distributed.is_primary():
         held.append(runfolder.Lock(out))
     cfg_new = S.override(frozen["settings"], {}) if cfg is None else cfg
@@ -227,7 +226,7 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
 def _restore(setup: Setup, ckpt, run_id: str, loop: Loop, log) -> Loop:
     """The newest readable checkpoint of the run into ``loop`` (damaged ones skipped, said so)."""
     gen, restored, meta, warnings = ckpt.restore(loop.state)
-    ours = {run_id, identity(setup.saved), identity(setup.saved, legacy=True)}  # config.json as it was on disk
+    ours = {run_id, identity(setup.saved, legacy=True)}  # the hash of every setting: runs of older versions
     if meta.get("identity", run_id) not in ours:  # runs before identities were kept have none
         raise MtranError(
             f"--resume {setup.out}: its checkpoints belong to another run, or config.json was edited since "

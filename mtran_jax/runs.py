@@ -29,7 +29,7 @@ class Run:
     optimizer: str
     generation: int  # generations in the newest readable checkpoint (0: none)
     history: list[list[dict]]  # per seed, per generation: the metrics.jsonl rows
-    best: list[dict]  # per seed: its best.json (genome as a Genome), where the run wrote one
+    best: list[dict | None]  # per seed: its best.json (genome as a Genome); None where the run wrote none
     best_genomes: Genome | None  # leading axis = seeds, the best so far per seed (from the checkpoint)
     best_fitness: np.ndarray | None  # (seeds,)
     state: Any  # the optimizer's state (GAState or ESState; leading axis = seeds), None without checkpoint
@@ -71,7 +71,7 @@ def _best(folder: Path, num: int) -> dict | None:
 
 def load(path: str | Path) -> Run:
     """The run in ``path`` (a run folder, or a ``--seeds`` folder holding seed_<S>/)."""
-    from . import checkpoint, runner
+    from . import checkpoint, loop
 
     path = Path(path)
     frozen = read_json(path / "config.json")
@@ -81,13 +81,13 @@ def load(path: str | Path) -> Run:
     morph = morphology.parse(frozen["configuration"], str(path / "config.json"))
     seeds, opt_name = list(frozen["seeds"]), frozen.get("optimizer", "ga")
     history = [_history(f) for f in _folders(path, seeds)]
-    best = [b for f in _folders(path, seeds) if (b := _best(f, morph.num)) is not None]
+    best = [_best(f, morph.num) for f in _folders(path, seeds)]
     generation, state, warnings = 0, None, []
     if (path / "checkpoints").is_dir():
         ckpt = checkpoint.Checkpoints(path / "checkpoints")
         try:
             if ckpt.steps():
-                like = runner.init_state(optimizers.make(opt_name, cfg, morph), seeds, morph.num)
+                like = loop.init_state(optimizers.make(opt_name, cfg, morph), seeds, morph.num)
                 generation, state, meta, warnings = ckpt.restore(like)
                 history = meta["history"]
         finally:

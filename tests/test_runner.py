@@ -131,7 +131,7 @@ def test_two_seed_batch_equals_single_runs_on_cpu(tmp_path):
 
     run = runs.load(tmp_path / "b")
     assert run.seeds == [0, 1] and run.generation == 3 and run.optimizer == "ga" and run.backend == "cpu"
-    assert strip(run.history) == strip(both.history) and run.best == []  # outputs=False: no best.json
+    assert strip(run.history) == strip(both.history) and run.best == [None, None]  # outputs=False: no best.json
     assert np.array_equal(run.best_fitness, [b["fitness"] for b in both.best])
     assert np.array_equal(run.best_genomes.weights[1], both.best[1]["genome"].weights)
     pop = run.population(1)
