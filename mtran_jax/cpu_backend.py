@@ -19,6 +19,7 @@ import numpy as np
 from mujoco import rollout
 
 from . import episode as E
+from . import worlds as W
 from .fitness import Metrics
 from .genome import Genome
 
@@ -47,10 +48,13 @@ def host(ep: E.Episode) -> Host:
     )
 
 
-def start_state(mjm: mujoco.MjModel) -> tuple[mujoco.MjData, np.ndarray]:
-    """(data at the 'init' keyframe after one forward pass, its full physics state)."""
+def start_state(mjm: mujoco.MjModel, qadr=None, angles=None) -> tuple[mujoco.MjData, np.ndarray]:
+    """(data at the 'init' keyframe after one forward pass, its full physics state); ``angles``
+    offset the joints at ``qadr`` first (a perturbed world)."""
     d = mujoco.MjData(mjm)
     mujoco.mj_resetDataKeyframe(mjm, d, mjm.key("init").id)
+    if angles is not None:
+        d.qpos[qadr] += angles
     mujoco.mj_forward(mjm, d)
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state = np.zeros(mujoco.mj_stateSize(mjm, spec))
@@ -78,6 +82,7 @@ class CpuBackend:
         self.qvel_sl = slice(t + mjm.nq, t + mjm.nq + mjm.nv)
         self.cpu = jax.devices("cpu")[0]
         self.host = host(ep)
+        self.root = int(mjm.jnt_bodyid[np.flatnonzero(mjm.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]])
 
     def warmup(self, genomes: Genome) -> None:
         """Compiles the CPG and metric steps for this batch shape (kept out of timings): the
@@ -93,23 +98,50 @@ class CpuBackend:
 
         return simulate.run(self.mjm, self.ep, genome)
 
-    def evaluate(self, genomes: Genome, steps: int | None = None, outputs: bool = False) -> Metrics:
-        """Metrics of a batch; ``steps`` limits the control steps (warm-up only); with ``outputs``,
+    def evaluate(
+        self, genomes: Genome, worlds: W.World | None = None, steps: int | None = None, outputs: bool = False
+    ) -> Metrics:
+        """Metrics of a batch, each genome in its world (``worlds``: the same leading shape; None:
+        the nominal world); ``steps`` limits the control steps (warm-up only); with ``outputs``,
         (Metrics, the CPG outputs of every control step (batch, T, num))."""
         with jax.default_device(self.cpu):  # the CPG steps stay beside the CPU physics
-            return self._evaluate(genomes, ep_steps=steps, outputs=outputs)
+            return self._evaluate(genomes, worlds, ep_steps=steps, outputs=outputs)
 
-    def _evaluate(self, genomes: Genome, ep_steps: int | None = None, outputs: bool = False) -> Metrics:
+    def _in_worlds(self, worlds: W.World, lead: tuple):
+        """(one MjModel per individual, their start states and start COMs, the worlds flat): one
+        model and start state per distinct world of the batch."""
+        flat = jax.tree.map(lambda x: np.asarray(x).reshape((-1,) + np.shape(x)[len(lead) :]), worlds)
+        n = flat.angles.shape[0]
+        rows = np.concatenate([np.asarray(x, np.float64).reshape(n, -1) for x in flat], axis=1)
+        _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
+        models, states, coms, subtree = [], [], [], W.subtrees(self.mjm)
+        for i in first:
+            w = W.World(*(x[i] for x in flat))
+            models.append(W.mj_model(self.mjm, w, subtree))
+            d, state = start_state(models[-1], self.ep.qadr, w.angles)
+            states.append(state)
+            coms.append(d.sensordata[self.ep.com_adr : self.ep.com_adr + 2].copy())
+        inverse = inverse.reshape(-1)
+        return [models[k] for k in inverse], np.stack(states)[inverse], np.stack(coms)[inverse], flat
+
+    def _evaluate(
+        self, genomes: Genome, worlds: W.World | None = None, ep_steps: int | None = None, outputs: bool = False
+    ) -> Metrics:
         ep, h = self.ep, self.host
         m = self.mjm if self.models is None else list(self.models)
         lead = genomes.weights.shape[:-2]
         g = jax.tree.map(lambda x: jnp.asarray(x).reshape((-1,) + x.shape[len(lead) :]), genomes)
         g = jax.device_put(g, self.cpu)
         n = g.weights.shape[0]
-        state = np.tile(self.state0, (n, 1))
+        state0, com0, spec, pushes = self.state0[None], self.com0[None, :2], mujoco.mjtState.mjSTATE_CTRL, None
+        if worlds is not None:
+            m, state0, com0, flat = self._in_worlds(worlds, lead)
+            spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
+            pushes = np.zeros((n, self.mjm.nbody, 6))
+        state = np.broadcast_to(state0, (n, self.state0.size)).copy()
         carry = h.start(g)
         path = np.zeros((n, ep.n_ctrl + 1, 2))
-        path[:, 0] = self.com0[:2]
+        path[:, 0] = com0
         loss = np.zeros(n)
         valid = np.ones(n, bool)
         out_state = np.empty((n, ep.n_sub, state.shape[1]))
@@ -120,17 +152,23 @@ class CpuBackend:
         for t in range(ep.n_ctrl if ep_steps is None else ep_steps):
             carry, ctrl = h.control(g, carry, state[:, qadr].astype(np.float32), t)
             valid &= np.asarray(carry.valid)
-            control = np.repeat(np.asarray(ctrl, np.float64)[:, None, :], ep.n_sub, axis=1)
+            control = np.asarray(ctrl, np.float64)
             if outputs:
-                record[:, t] = control[:, 0]
-            self.pool.rollout(m, self.datas, state, control, nstep=ep.n_sub, state=out_state, sensordata=out_sens)
+                record[:, t] = control
+            if pushes is not None:  # the applied forces of every body, after the controls
+                pushes[:, self.root, :3] = W.pushing(flat, t, np)
+                control = np.concatenate([control, pushes.reshape(n, -1)], axis=1)
+            control = np.repeat(control[:, None, :], ep.n_sub, axis=1)
+            self.pool.rollout(
+                m, self.datas, state, control, control_spec=spec, nstep=ep.n_sub, state=out_state, sensordata=out_sens
+            )
             for k in range(ep.n_sub):  # the loss, step by step in the order simulate.run adds it
                 omega = state[:, dadr] if k == 0 else out_state[:, k - 1, dadr]
                 loss += E.power(ep, out_sens[:, k], omega, np)
             state = out_state[:, -1].copy()
             com = out_sens[:, -1, ep.com_adr : ep.com_adr + 3]
             valid &= E.within_bounds(ep, state[:, self.qpos_sl], state[:, self.qvel_sl], com, np)
-            state[~valid] = self.state0  # a failed individual idles at the start state
+            state[~valid] = np.broadcast_to(state0, state.shape)[~valid]  # a failed one idles at its start state
             path[:, t + 1] = np.where(valid[:, None], com[:, :2], path[:, t])
             carry = carry._replace(valid=jnp.asarray(valid))
         carry = carry._replace(loss=jnp.asarray(loss, jnp.float32), valid=jnp.asarray(valid))

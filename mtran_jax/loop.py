@@ -18,7 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import distributed, fitness, optimizers, settings
+from . import distributed, fitness, optimizers, settings, worlds
 from .genome import Genome
 
 
@@ -83,11 +83,20 @@ def generation_metrics(m: fitness.Metrics) -> dict:
     }
 
 
-def make_step(opt: optimizers.Optimizer, backend, island: tuple[int, int] = (0, 0)) -> Callable:
+def make_step(opt: optimizers.Optimizer, backend, island: tuple[int, int] = (0, 0), replicas=None) -> Callable:
     """generation_step(state) -> (state, metrics): evaluate, reproduce, keep the best. The metrics'
-    ``overflow``: individuals whose simulation dropped contacts or constraint rows (warp)."""
+    ``overflow``: individuals whose simulation dropped contacts or constraint rows (warp). With
+    ``replicas`` (``worlds.Replicas``), each genome's metrics are those of its K perturbed worlds,
+    drawn from each run's optimizer key and aggregated by the replica statistic."""
     ask = jax.vmap(opt.ask)
     tell = jax.vmap(opt.tell)
+
+    def population(state: RunState):
+        pop = ask(state.opt)
+        return (pop, (pop,)) if replicas is None else (pop, worlds.replicate(replicas, pop, state.opt.key))
+
+    def scored(m):
+        return m if replicas is None else worlds.aggregate(m, replicas.stat)
 
     def after(state: RunState, pop: Genome, m: fitness.Metrics):
         new_opt = tell(state.opt, pop, m.fitness)
@@ -107,18 +116,18 @@ def make_step(opt: optimizers.Optimizer, backend, island: tuple[int, int] = (0, 
     if backend.traced:
 
         def step(state):
-            pop = ask(state.opt)
-            m, overflow = backend.evaluate_with_overflow(pop)
-            state, gm = after(state, pop, m)
+            pop, batch = population(state)
+            m, overflow = backend.evaluate_with_overflow(*batch)
+            state, gm = after(state, pop, scored(m))
             return state, gm | {"overflow": overflow}
 
         # several processes: the bookkeeping comes back whole on every one (XLA gathers it)
         return jax.jit(step, out_shardings=distributed.replicated()) if jax.process_count() > 1 else jax.jit(step)
-    ask_j, after_j = jax.jit(ask), jax.jit(after)
+    population_j, after_j = jax.jit(population), jax.jit(lambda state, pop, m: after(state, pop, scored(m)))
 
     def step(state):
-        pop = ask_j(state.opt)
-        m = jax.tree.map(jnp.asarray, backend.evaluate(pop))
+        pop, batch = population_j(state)
+        m = jax.tree.map(jnp.asarray, backend.evaluate(*batch))
         state, gm = after_j(state, pop, m)
         return state, gm | {"overflow": 0}
 

@@ -60,9 +60,11 @@ def check_device(mjm, cfg: Settings, runs: int, optimizer: str, backend: str) ->
 
     per = sum(np.asarray(x).nbytes for x in jax.tree.leaves(mjx.make_data(mjm)) if hasattr(x, "nbytes"))
     key, pop = population(cfg, optimizer)
-    n = pop * runs
+    replicas = cfg["fitness"]["replicas"]
+    n = pop * runs * replicas
     if 2 * per * n > 0.9 * have:
+        also = " or fitness.replicas" if replicas > 1 else ""
         raise MtranError(
-            f"setting {key}: {n:,} individuals need about {2 * per * n / 2**30:,.1f} GiB of device memory on the "
-            f"{backend} backend, the device has {have / 2**30:,.1f} GiB: lower {key} (or the number of seeds)"
+            f"setting {key}: {n:,} episodes need about {2 * per * n / 2**30:,.1f} GiB of device memory on the "
+            f"{backend} backend, the device has {have / 2**30:,.1f} GiB: lower {key} (or the number of seeds{also})"
         )

@@ -12,6 +12,14 @@ from . import analysis, episode, genome, mjcf, simulate
 from .settings import typed
 
 
+def _fitness_of(cfg) -> str:
+    f = typed(cfg).fitness
+    if f.replicas == 1:
+        return "one episode (eq. 7)"
+    worlds = f"{f.replicas} perturbed worlds (fitness.replicas)"
+    return f"the {f.replica_stat} of eq. 7 over {worlds}; replay_cpu: the unperturbed world"
+
+
 def write_run(out: Path, morph, cfg, result, log, video: bool = True) -> None:
     mjm = mjcf.build_model(morph, cfg)  # with connection sensors
     ep = episode.make_episode(mjm, morph, cfg)
@@ -28,6 +36,7 @@ def write_run(out: Path, morph, cfg, result, log, video: bool = True) -> None:
             "configuration": morph.name,
             "seed": b["seed"],
             "fitness": b["fitness"],
+            "fitness_of": _fitness_of(cfg),
             "found_at_generation": found.get("generation"),
             "metrics": {k: found.get(k) for k in ("length", "width", "loss", "frequency", "speed")},
             "speed_cm_s": None if found.get("speed") is None else 100 * found["speed"],

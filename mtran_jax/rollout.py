@@ -23,6 +23,7 @@ from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
 from . import episode as E
+from . import worlds as W
 
 with contextlib.redirect_stdout(io.StringIO()):  # mjx prints when optional warp is absent
     from mujoco import mjx
@@ -98,9 +99,17 @@ class Step(NamedTuple):
     torque: jax.Array
 
 
+def in_world(mx, d0, qadr, subtree, world: W.World):
+    """The model and start state of a perturbed world (``worlds``): its model fields, and the start
+    state with the joint angles offset, after one forward pass."""
+    mx = mx.replace(**W.model_fields(world, {f: getattr(mx, f) for f in W.FIELDS}, subtree))
+    return mx, mjx.forward(mx, d0.replace(qpos=d0.qpos.at[qadr].add(world.angles)))
+
+
 def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworld: int = 1, sizes=None, record=False):
-    """episode(genome) -> (Metrics, overflow bits) of one individual, vmapped over ``nworld`` of them
-    (warp sizes its contact pool by it); with ``record`` also the per-step ``Step``."""
+    """episode(genome, world=None) -> (Metrics, overflow bits) of one individual, vmapped over
+    ``nworld`` of them (warp sizes its contact pool by it); with ``record`` also the per-step
+    ``Step``. A ``world`` (``worlds.World``) perturbs the model, the start state and pushes the root."""
     dev = jax.local_devices()[0]  # MJX's default is jax.devices()[0], maybe another process's
     with jax.ensure_compile_time_eval():  # concrete even when built inside a trace (the batch size is known there)
         mx = put_model(mjm, dev, impl)
@@ -108,18 +117,24 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworl
         com0 = np.asarray(d0.sensordata[ep.com_adr : ep.com_adr + 3])
     qadr, dadr = np.asarray(ep.qadr), np.asarray(ep.dadr)  # numpy: constants of any trace that uses the function
     warp = impl == "warp"
+    subtree = W.subtrees(mjm)
+    root = int(mjm.jnt_bodyid[np.flatnonzero(mjm.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]])
 
-    def episode(genome: Genome):
+    def episode(genome: Genome, world: W.World | None = None):
+        mxw, start = (mx, d0) if world is None else in_world(mx, d0, qadr, subtree, world)
+
         def substep(c, _):
             d, loss = c
             omega = d.qvel[dadr]  # the velocity the step's actuator force comes from
-            d = mjx.step(mx, d)
+            d = mjx.step(mxw, d)
             return (d, loss + E.power(ep, d.sensordata, omega)), None
 
         def control_step(c, t):
             d, carry, xy, ovf = c
             carry, ctrl = E.control(ep, genome, carry, d.qpos[qadr], t)
             d = d.replace(ctrl=ctrl, qacc_warmstart=jnp.zeros_like(d.qacc_warmstart))  # cold start, as every backend
+            if world is not None:
+                d = d.replace(xfrc_applied=d.xfrc_applied.at[root, :3].set(W.pushing(world, t)))
             (d, loss), _ = jax.lax.scan(substep, (d, carry.loss), None, length=ep.n_sub, unroll=ep.unroll_substeps)
             com = d.sensordata[ep.com_adr : ep.com_adr + 3]
             carry, xy = E.check(ep, carry, loss, d.qpos, d.qvel, com, xy)
@@ -127,12 +142,12 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworl
                 ovf = ovf | d._impl.overflow.reshape(()).astype(jnp.int32)
             force = d.sensordata[ep.force_adr : ep.force_adr + ep.num]
             out = Step(d.qpos, d.qvel[dadr], ctrl, carry.cpg[:, 0], com, force)
-            d = d.where(~carry.valid, d0)  # a failed one idles at the start state
+            d = d.where(~carry.valid, start)  # a failed one idles at the start state
             return (d, carry, xy, ovf), (xy, out if record else None)
 
         carry0 = E.start(ep, genome)
-        xy0 = d0.sensordata[ep.com_adr : ep.com_adr + 2]
-        c0 = (d0, carry0, xy0, jnp.int32(0))
+        xy0 = start.sensordata[ep.com_adr : ep.com_adr + 2]
+        c0 = (start, carry0, xy0, jnp.int32(0))
         (_, carry, _, ovf), (path, steps) = jax.lax.scan(control_step, c0, jnp.arange(ep.n_ctrl), unroll=ep.unroll)
         metrics = E.finish(ep, jnp.concatenate([xy0[None], path]), carry)
         return (metrics, ovf & DROPPED, steps) if record else (metrics, ovf & DROPPED)
@@ -142,7 +157,7 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworl
 
 
 class MjxBackend:
-    """``evaluate(genomes) -> Metrics`` over any leading batch shape, jitted (it may also be traced
+    """``evaluate(genomes, worlds=None) -> Metrics`` over any leading batch shape, jitted (it may also be traced
     inside a larger jitted program: ``traced``); ``record(genome)``; ``overflow`` after an
     evaluation: how many individuals lost contacts or constraint rows (warp only).
 
@@ -168,22 +183,23 @@ class MjxBackend:
         per_device = nworld // len(self.devices)
         return jax.vmap(make_episode_fn(self.mjm, self.ep, self.impl, per_device, self.sizes))
 
-    def _evaluate(self, genomes: Genome):
+    def _evaluate(self, genomes: Genome, worlds: W.World | None = None):
         lead = genomes.weights.shape[:-2]
-        flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[len(lead) :]), genomes)
-        n = flat.weights.shape[0]
+        flatten = lambda x: x.reshape((-1,) + x.shape[len(lead) :])  # noqa: E731
+        flat = jax.tree.map(flatten, (genomes, worlds))  # worlds: one per genome, the same leading shape
+        n = flat[0].weights.shape[0]
         if self.mesh is not None:
             pad = (-n) % len(self.devices)
             flat = jax.tree.map(lambda x: jnp.concatenate([x, x[:pad]]), flat)
             flat = jax.lax.with_sharding_constraint(flat, NamedSharding(self.mesh, P("pop")))
-        out, ovf = self._batched(flat.weights.shape[0])(flat)
+        out, ovf = self._batched(flat[0].weights.shape[0])(*flat)
         if self.mesh is not None:  # metrics whole on every device: the GA's sums then run in one order on any layout
             out, ovf = jax.lax.with_sharding_constraint((out, ovf), NamedSharding(self.mesh, P()))
         out = jax.tree.map(lambda x: x[:n].reshape(lead + x.shape[1:]), out)
         return out, jnp.sum(ovf[:n] != 0)
 
-    def evaluate(self, genomes: Genome) -> Metrics:
-        return self.evaluate_with_overflow(genomes)[0]
+    def evaluate(self, genomes: Genome, worlds: W.World | None = None) -> Metrics:
+        return self.evaluate_with_overflow(genomes, worlds)[0]
 
     def record(self, genome: Genome):
         """(Metrics, Trajectory) of one individual on this backend (connection forces: NaN, the

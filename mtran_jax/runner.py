@@ -32,6 +32,7 @@ from . import (
     morphology,
     optimizers,
     runfolder,
+    worlds,
 )
 from . import settings as S
 from .errors import MtranError
@@ -378,8 +379,9 @@ def _build(setup: Setup, morph) -> tuple:
     if setup.backend != "cpu":
         memory.check_device(mjm, cfg, len(setup.seeds), setup.optimizer, setup.backend)
     sizes = pool_sizes(setup.backend, mjm, cfg)
-    sim = make_backend(setup.backend, mjm, episode.make_episode(mjm, morph, cfg), t.run.devices, sizes)
-    return sim, opt, _guarded(make_step(opt, sim, island), setup)
+    ep = episode.make_episode(mjm, morph, cfg)
+    sim = make_backend(setup.backend, mjm, ep, t.run.devices, sizes)
+    return sim, opt, _guarded(make_step(opt, sim, island, worlds.replicas(cfg, mjm, ep)), setup)
 
 
 def _where(backend: str) -> str:

@@ -31,6 +31,7 @@ CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
     "ga.network": ("global", "local"),
     "run.optimizer": ("ga", "es"),
     "run.backend": BACKENDS,
+    "fitness.replica_stat": ("mean", "min", "q10", "q25", "q50", "q75"),  # over the replicas' fitness
 }
 
 
@@ -221,6 +222,14 @@ RANGES = {
     "run.devices": (lambda v: v >= 0, "must not be negative (0: all local devices)"),
     "island.interval": (lambda v: v >= 0, "must not be negative (0: no migration)"),
     "island.migrants": _NOT_NEGATIVE,
+    "fitness.replicas": (lambda v: 1 <= v <= 1024, "must be in [1, 1024] (1: one unperturbed episode)"),
+    "perturb.joint_deg": (lambda v: 0 <= v <= 45, "must be in [0, 45] degrees"),
+    "perturb.friction": _unit(hi_open=True),
+    "perturb.mass": _unit(hi_open=True),
+    "perturb.stall_torque": _unit(hi_open=True),
+    "perturb.no_load_speed": _unit(hi_open=True),
+    "perturb.push_force": (lambda v: 0 <= v <= 1000, "must be in [0, 1000] N"),
+    "perturb.push_seconds": _NOT_NEGATIVE,
 }
 
 
@@ -248,6 +257,11 @@ def _relations(tree: Settings) -> list[tuple[bool, str, str]]:
             f"{ep['seconds']} s is under one control step (episode.control_dt = {ep['control_dt']} s)",
         ),
         (steps <= 1000, "physics.timestep", f"{steps:.3g} physics steps per control step (at most 1000)"),
+        (
+            tree["fitness"]["replicas"] == 1 or tree["perturb"]["push_seconds"] <= ep["seconds"],
+            "perturb.push_seconds",
+            f"must be at most episode.seconds ({ep['seconds']}) when fitness.replicas > 1",
+        ),
         (
             abs(steps - round(steps)) <= 1e-6,
             "physics.timestep",

@@ -234,3 +234,19 @@ def test_f_layouts_evolves_each_guess_at_a_tiny_size(tmp_path):
     assert [r["layout"] for r in d["rows"]] == ["spider_fore_aft", "spider_sideways"]
     assert all(r["modules"] == 5 for r in d["rows"]) and d["paper"]["speed_cm_s"] == 6.7
     assert "| spider_sideways | 5 |" in (tmp_path / "f_layouts.md").read_text()
+
+
+def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
+    from experiments import transfer
+
+    args = ["--out", str(tmp_path), "--configs", "two_module", "--replicas", "1", "2", "--population", "4"]
+    args += ["--generations", "1", "--seconds", "0.3", "--worlds", "3", "--eval-backends", "cpu", "--backend", "cpu"]
+    doc = transfer.main([*args, "--best", str(GAITS / "thread.json")])
+    rows = doc["rows"]
+    assert [(r["gait"].split()[0], r["replicas"]) for r in rows[1:]] == [("two_module", 1), ("two_module", 2)]
+    for r in rows:
+        j = r["judged"]["cpu"]
+        assert j["worlds_valid"] == 3 and j["worlds_fitness_min"] <= j["worlds_fitness_median"]
+    assert rows[2]["seconds_per_generation"] > 0 and (tmp_path / "transfer.md").exists()
+    again = transfer.main([*args, "--best", str(GAITS / "thread.json")])  # the fresh worlds are the same
+    assert again["rows"][0]["judged"] == rows[0]["judged"]

@@ -165,9 +165,12 @@ def test_a_batch_beyond_the_gpus_memory_is_refused_with_the_estimate(tmp_path, m
 
     monkeypatch.setattr(memory, "device_bytes", lambda: 10 * 2**20)  # a GPU of 10 MiB
     cfg = settings.override(settings.defaults(), {"ga.population": 4096, "episode.seconds": 0.15})
-    with pytest.raises(MtranError, match=r"ga.population: 4,096 individuals need about [\d.]+ GiB of device memory"):
+    with pytest.raises(MtranError, match=r"ga.population: 4,096 episodes need about [\d.]+ GiB of device memory"):
         runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
     assert not (tmp_path / "r").exists()  # refused before anything was written
+    cfg = settings.override(cfg, {"ga.population": 512, "fitness.replicas": 8, "perturb.push_seconds": 0.1})
+    with pytest.raises(MtranError, match=r"4,096 episodes need .* seeds or fitness.replicas\)"):
+        runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
 
 
 def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():

@@ -1,0 +1,170 @@
+"""The transfer gap: do gaits evolved in one world walk in others, and on other backends?
+
+For each configuration and each replica count K (``fitness.replicas``), a batch of seeds evolves
+(K = 1: one unperturbed episode per genome, the paper's rule; K > 1: the K perturbed worlds of
+``mtran_jax.worlds`` per genome, scored by ``--stat``); each seed's best gait is then evaluated on every
+backend of ``--eval-backends``, unperturbed and on ``--worlds`` fresh perturbed worlds (a key no run
+drew from). Reported per gait and backend: the unperturbed fitness, the median / q25 / min fitness over
+the fresh worlds and their ratio to the unperturbed fitness on the same backend ("keeps"), speed
+median and spread; per run the cost of a generation. ``--best`` adds shipped gaits (K as evolved: 1).
+
+  python experiments/transfer.py --out runs/transfer --configs four_legged wheel thread --replicas 1 8
+  python experiments/transfer.py --out runs/transfer --population 20 --generations 5 --seconds 3   # reduced
+  python experiments/transfer.py --out runs/transfer --best mtran_jax/gaits/wheel_calibrated_best.json --generations 0
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import mtran_jax  # noqa: F401
+from mtran_jax import backends, episode, fidelity, genome, mjcf, morphology, runner, settings, worlds
+from mtran_jax.cli import Parser, parse_seeds, script
+
+FRESH_KEY = 2**31 - 7  # the fresh worlds' key: no run's optimizer key folds into it
+
+
+def fresh_worlds(cfg, mjm, ep, count: int) -> worlds.World:
+    r = worlds.ranges(settings.typed(cfg).perturb, ep.control_dt)
+    return worlds.for_generation(jax.random.PRNGKey(FRESH_KEY), r, count, ep.num, mjm.nbody, ep.n_ctrl)
+
+
+def judge(morph, cfg, g: genome.Genome, names: list[str], count: int) -> dict:
+    """One gait on each backend: unperturbed, and on ``count`` fresh worlds."""
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    ep = episode.make_episode(mjm, morph, cfg)
+    w = fresh_worlds(cfg, mjm, ep, count)
+    many = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (count,) + x.shape), g)
+    out = {}
+    for name in names:
+        sim = runner.make_backend(name, mjm, ep, sizes=runner.pool_sizes(name, mjm, cfg))
+        one = jax.device_get(sim.evaluate(jax.tree.map(lambda x: jnp.asarray(x)[None], g)))
+        m = jax.device_get(sim.evaluate(many, w))
+        sim.close()
+        f0, f, s = float(one.fitness[0]), np.asarray(m.fitness), 100 * np.asarray(m.speed)
+        out[name] = {
+            "fitness": f0,
+            "speed_cm_s": 100 * float(one.speed[0]),
+            "worlds_fitness_median": float(np.median(f)),
+            "worlds_fitness_q25": float(np.quantile(f, 0.25)),
+            "worlds_fitness_min": float(f.min()),
+            "keeps": float(np.median(f) / f0) if f0 > 0 else None,
+            "worlds_speed_cm_s_median": float(np.nanmedian(s)),
+            "worlds_speed_cm_s_iqr": [float(np.nanquantile(s, 0.25)), float(np.nanquantile(s, 0.75))],
+            "worlds_valid": int(np.sum(m.valid)),
+        }
+    return out
+
+
+def evolved(config: str, k: int, args, base) -> list[dict]:
+    """The seeds' runs of ``config`` at K = ``k`` (continued where a folder holds them): per seed, the
+    best gait and the cost per generation."""
+    cfg = settings.override(
+        base,
+        {
+            "ga.population": args.population,
+            "ga.generations": args.generations,
+            "episode.seconds": args.seconds,
+            "fitness.replicas": k,
+            "fitness.replica_stat": args.stat,
+        },
+    )
+    folder = args.out / config / f"K{k}"
+    seeds = parse_seeds(args.seeds)
+    if (folder / "config.json").exists():
+        r = runner.evolve(resume=folder, cfg=cfg, outputs=False)
+    else:
+        r = runner.evolve(config, folder, cfg, seeds=seeds, backend=args.backend, force=True, outputs=False)
+    rows = []
+    for s, best, hist in zip(seeds, r.best, r.history, strict=True):
+        per = [h["seconds"] for h in hist[1:]] or [h["seconds"] for h in hist]
+        rows.append(
+            {
+                "configuration": config,
+                "replicas": k,
+                "seed": s,
+                "fitness_evolved": best["fitness"],
+                "seconds_per_generation": float(np.median(per)),
+                "genome": genome.Genome(*(np.asarray(x) for x in best["genome"])),
+                "cfg": cfg,
+            }
+        )
+    return rows
+
+
+def table(rows: list[dict], names: list[str]) -> str:
+    head = (
+        "| gait | K | s/gen | " + " | ".join(f"{b}: fitness, worlds median (keeps), speed cm/s" for b in names) + " |"
+    )
+    lines = [head, "|" + "---|" * (3 + len(names))]
+    for r in rows:
+        cells = []
+        for b in names:
+            j = r["judged"][b]
+            keeps = "-" if j["keeps"] is None else f"{100 * j['keeps']:.0f}%"
+            lo, hi = j["worlds_speed_cm_s_iqr"]
+            cells.append(f"{j['fitness']:.1f}, {j['worlds_fitness_median']:.1f} ({keeps}), {lo:.1f}-{hi:.1f}")
+        cost = "-" if r.get("seconds_per_generation") is None else f"{r['seconds_per_generation']:.2f}"
+        lines.append(f"| {r['gait']} | {r['replicas']} | {cost} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> dict:
+    ap = Parser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("runs/transfer"))
+    ap.add_argument("--configs", nargs="+", default=["four_legged", "wheel", "thread"])
+    ap.add_argument("--replicas", nargs="+", type=int, default=[1, 8])
+    ap.add_argument("--stat", default="mean", choices=settings.CHOICES["fitness.replica_stat"])
+    ap.add_argument("--seeds", default="0")
+    ap.add_argument("--population", type=int, default=150)
+    ap.add_argument("--generations", type=int, default=150, help="0: evaluate --best gaits only")
+    ap.add_argument("--seconds", type=float, default=15.0)
+    ap.add_argument("--backend", default="auto", choices=backends.CHOICES, help="the backend runs evolve on")
+    ap.add_argument("--eval-backends", nargs="+", default=["cpu", "mjx", "warp"], choices=backends.NAMES)
+    ap.add_argument("--worlds", type=int, default=32, help="fresh perturbed worlds per gait")
+    ap.add_argument("--best", nargs="*", type=Path, default=[], help="best.json gaits to judge as well")
+    ap.add_argument("--settings", default=None, help="a settings file or shipped preset")
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    names = [b for b in args.eval_backends if b != "warp" or backends.warp_available()]
+    base = settings.load(args.settings)
+    rows = []
+    for path in args.best:
+        morph, doc, g = fidelity.load_genomes(path, top=1)
+        cfg = settings.override(
+            settings.load(args.settings, saved=doc.get("settings")), {"episode.seconds": args.seconds}
+        )
+        g1 = jax.tree.map(lambda x: np.asarray(x[0]), g)
+        rows.append({"gait": str(path), "replicas": 1, "judged": judge(morph, cfg, g1, names, args.worlds)})
+        print(json.dumps({k: v for k, v in rows[-1].items()}), flush=True)
+    for config in args.configs if args.generations > 0 else []:
+        for k in args.replicas:
+            for r in evolved(config, k, args, base):
+                morph = morphology.load(config)
+                judged = judge(morph, r["cfg"], r["genome"], names, args.worlds)
+                row = {
+                    "gait": f"{config} seed {r['seed']}",
+                    **{x: r[x] for x in ("replicas", "seed", "fitness_evolved")},
+                }
+                rows.append(row | {"seconds_per_generation": r["seconds_per_generation"], "judged": judged})
+                print(json.dumps(rows[-1]), flush=True)
+    doc = {
+        "device": jax.devices()[0].device_kind,
+        "settings": {k: getattr(args, k) for k in ("population", "generations", "seconds", "stat", "seeds", "worlds")},
+        "settings_preset": args.settings,
+        "evolved_on": args.backend,
+        "rows": rows,
+    }
+    (args.out / "transfer.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "transfer.md").write_text(table(rows, names) + "\n")
+    print(table(rows, names))
+    return doc
+
+
+if __name__ == "__main__":
+    script(main)

@@ -1,0 +1,158 @@
+"""fitness.replicas: perturbed worlds applied alike by every backend, drawn from the run's key,
+aggregated by the replica statistic; K = 1 is the unperturbed run; bad ranges refused."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mtran_jax import backends, fitness, genome, runner, settings, worlds
+from mtran_jax.errors import MtranError
+
+
+def _worlds(ep, nbody, n, **change):
+    """``n`` copies of the identity world with ``change`` applied (numpy values)."""
+    w = worlds.identity(ep.num, nbody)._replace(**{k: jnp.asarray(v) for k, v in change.items()})
+    return jax.tree.map(lambda x: jnp.broadcast_to(x, (n,) + x.shape), w)
+
+
+def test_identity_world_is_the_unperturbed_episode_bitwise_on_cpu(two_module):
+    morph, mjm, ep, cfg = two_module
+    pop = genome.population(jax.random.PRNGKey(0), 4, morph.num, cfg)
+    cpu = backends.make("cpu", mjm, ep)
+    plain, same = cpu.evaluate(pop), cpu.evaluate(pop, _worlds(ep, mjm.nbody, 4))
+    cpu.close()
+    for k in plain._fields:
+        assert np.asarray(getattr(plain, k)).tobytes() == np.asarray(getattr(same, k)).tobytes(), k
+
+
+def test_each_perturbation_acts_on_the_cpu_backend(two_module):
+    """The push moves the structure along its sign; friction, mass, motor and the initial angles
+    each change the episode."""
+    morph, mjm, ep, cfg = two_module
+    pop = genome.population(jax.random.PRNGKey(1), 1, morph.num, cfg)
+    cpu = backends.make("cpu", mjm, ep)
+    base = float(cpu.evaluate(pop).fitness[0])
+    n = ep.n_ctrl
+    shove = dict(push=np.array([0.0, 15.0, 0.0], np.float32), push_from=np.int32(0), push_until=np.int32(20))
+    _, traj = cpu.record(jax.tree.map(lambda x: x[0], pop))
+    pushed = cpu.evaluate(pop, _worlds(ep, mjm.nbody, 1, **shove))
+    assert float(pushed.length[0]) > 0.05  # 15 N sideways for 0.3 s slides it (friction holds 7.8 N)
+    changes = {
+        "friction": np.float32(0.3),
+        "mass": np.full(mjm.nbody, 1.3, np.float32),
+        "stall": np.float32(0.7),
+        "speed": np.float32(1.4),
+        "angles": np.full(ep.num, 0.05, np.float32),
+    }
+    for name, value in changes.items():
+        f = float(cpu.evaluate(pop, _worlds(ep, mjm.nbody, 1, **{name: value})).fitness[0])
+        assert f != base, name
+    cpu.close()
+    assert traj.com.shape[0] == n + 1
+
+
+@pytest.mark.slow
+def test_mjx_applies_the_same_worlds_as_the_cpu_backend(two_module, mjx_backend):
+    """Identity worlds = unperturbed on mjx within rounding (the model fields vary over the batch, so
+    XLA's batched arithmetic may round otherwise); each perturbation alone moves mjx as it moves the
+    cpu backend (float32 against float64: within 1e-4). Initial angles are kept small here: larger ones
+    start blocks in the ground, where the backends' solvers part by about 1% (docs/design.md)."""
+    morph, mjm, ep, cfg = two_module
+    pop = genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)  # the suite's shared MJX shape
+    one = jax.tree.map(lambda x: jnp.broadcast_to(x[2], x.shape), pop)  # one genome that moves, 8 times
+    each = [
+        {},
+        {"friction": np.float32(0.8)},
+        {"mass": np.linspace(0.95, 1.05, mjm.nbody).astype(np.float32)},
+        {"stall": np.float32(0.9)},
+        {"speed": np.float32(1.1)},
+        {"angles": np.linspace(-0.003, 0.003, ep.num).astype(np.float32)},
+        {"push": np.array([0.0, 2.0, 0.0], np.float32), "push_from": np.int32(10), "push_until": np.int32(23)},
+        {"friction": np.float32(1.2), "stall": np.float32(1.1), "speed": np.float32(0.9)},
+    ]
+    w = jax.tree.map(lambda *xs: jnp.stack(xs), *[_worlds(ep, mjm.nbody, 1, **c) for c in each])
+    w = jax.tree.map(lambda x: x[:, 0], w)
+    plain = jax.device_get(mjx_backend.evaluate(pop))
+    same = jax.device_get(mjx_backend.evaluate(pop, _worlds(ep, mjm.nbody, 8)))
+    np.testing.assert_allclose(same.fitness, plain.fitness, rtol=1e-5)
+    got = jax.device_get(mjx_backend.evaluate(one, w))
+    cpu = backends.make("cpu", mjm, ep)
+    ref = cpu.evaluate(one, w)
+    cpu.close()
+    assert len(set(np.round(ref.length, 6))) == len(each)  # every world is another episode
+    np.testing.assert_allclose(got.length, ref.length, rtol=1e-4)
+    np.testing.assert_allclose(got.loss, ref.loss, rtol=1e-4)
+
+
+def test_worlds_come_from_the_key_within_the_ranges():
+    r = worlds.Ranges(np.deg2rad(3.0), 0.2, 0.05, 0.1, 0.1, 10.0, 13)
+    a = worlds.for_generation(jax.random.PRNGKey(3), r, 64, 4, 5, 100)
+    b = worlds.for_generation(jax.random.PRNGKey(3), r, 64, 4, 5, 100)
+    c = worlds.for_generation(jax.random.PRNGKey(4), r, 64, 4, 5, 100)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert not np.array_equal(a.friction, c.friction)
+    assert np.all(np.abs(a.angles) <= np.deg2rad(3.0)) and np.all(np.abs(a.friction - 1) <= 0.2)
+    assert np.all(np.abs(a.mass[:, 1:] - 1) <= 0.05) and np.all(a.mass[:, 0] == 1)
+    assert np.all(np.abs(np.abs(a.push[:, 1]) - 10.0) < 1e-6) and set(np.sign(a.push[:, 1])) == {-1.0, 1.0}
+    assert np.all(a.push_until - a.push_from == 13) and np.all(a.push_from >= 0) and np.all(a.push_until <= 100)
+
+
+def test_aggregate_mean_fails_on_any_failed_world_and_quantiles_take_one_world():
+    f = jnp.array([[1.0, 2.0, 3.0, 4.0], [1.0, fitness.WORST, 3.0, 4.0]])
+    valid = f > fitness.WORST
+    speed = jnp.where(valid, f / 10, jnp.nan)
+    m = fitness.Metrics(f, speed, speed, speed, speed, speed, valid)
+    mean = worlds.aggregate(m, "mean")
+    assert float(mean.fitness[0]) == 2.5 and float(mean.fitness[1]) == fitness.WORST and not bool(mean.valid[1])
+    q = worlds.aggregate(m, "q50")  # position 0.5 * (4 - 1) rounded down: the second lowest
+    assert q.fitness.tolist() == [2.0, 1.0] and q.valid.tolist() == [True, True]
+    np.testing.assert_allclose(q.speed, [0.25, 8 / 30], rtol=1e-6)  # means over the valid worlds
+    low = worlds.aggregate(m, "min")
+    assert float(low.fitness[1]) == fitness.WORST and not bool(low.valid[1])
+
+
+def _run(tmp, name, generations, more=(), resume=False):
+    cfg = settings.override(
+        settings.defaults(),
+        ["episode.seconds=0.3", "ga.population=6", f"ga.generations={generations}", *more],
+    )
+    out = tmp / name
+    if resume:
+        runner.evolve(resume=out, cfg=cfg, outputs=False)
+    else:
+        runner.evolve("two_module", out, cfg, backend="cpu", outputs=False)
+    return [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
+
+
+def test_one_replica_is_the_plain_run_and_replicas_resume_exactly(tmp_path):
+    plain = _run(tmp_path, "plain", 2)
+    one = _run(tmp_path, "one", 2, ["fitness.replicas=1"])
+    key = lambda rows: [(r["best"], r["mean"], r["std"]) for r in rows]  # noqa: E731
+    assert key(plain) == key(one)
+    rep = ["fitness.replicas=3", "fitness.replica_stat=q25"]
+    whole = _run(tmp_path, "whole", 3, rep)
+    _run(tmp_path, "cut", 2, rep)
+    resumed = _run(tmp_path, "cut", 3, rep, resume=True)
+    assert key(whole) == key(resumed)
+    assert key(whole)[:2] != key(plain)
+
+
+@pytest.mark.parametrize(
+    "pair, said",
+    [
+        ("fitness.replicas=0", "setting fitness.replicas: must be in [1, 1024]"),
+        ("fitness.replica_stat=q30", "setting fitness.replica_stat: 'q30' is not one of mean, min"),
+        ("perturb.friction=1.5", "setting perturb.friction: must be in [0, 1)"),
+        ("perturb.push_force=-1", "setting perturb.push_force: must be in [0, 1000] N"),
+        ("perturb.push_seconds=99 fitness.replicas=2", "setting perturb.push_seconds: must be at most episode.seconds"),
+        ("perturb.joint_deg=nan", "setting perturb.joint_deg: must be a finite number"),
+    ],
+)
+def test_bad_replica_settings_are_refused_in_one_line(pair, said):
+    settings.override(settings.defaults(), ["perturb.push_seconds=99"])  # without replicas: no push to time
+    with pytest.raises(MtranError) as e:
+        settings.override(settings.defaults(), pair.split())
+    assert str(e.value).startswith(said) and "\n" not in str(e.value)
