@@ -134,34 +134,41 @@ def main(argv=None) -> dict:
     names = [b for b in args.eval_backends if b != "warp" or backends.warp_available()]
     base = settings.load(args.settings)
     rows = []
+
+    def save() -> dict:  # after every gait: a call cut short keeps what it judged
+        doc = {
+            "device": jax.devices()[0].device_kind,
+            "settings": {
+                k: getattr(args, k) for k in ("population", "generations", "seconds", "stat", "seeds", "worlds")
+            },
+            "settings_preset": args.settings,
+            "evolved_on": args.backend,
+            "rows": rows,
+        }
+        (args.out / "transfer.json").write_text(json.dumps(doc, indent=1))
+        (args.out / "transfer.md").write_text(table(rows, names) + "\n")
+        print(json.dumps(rows[-1]), flush=True)
+        return doc
+
+    doc = None
     for path in args.best:
-        morph, doc, g = fidelity.load_genomes(path, top=1)
+        morph, saved, g = fidelity.load_genomes(path, top=1)
         cfg = settings.override(
-            settings.load(args.settings, saved=doc.get("settings")), {"episode.seconds": args.seconds}
+            settings.load(args.settings, saved=saved.get("settings")), {"episode.seconds": args.seconds}
         )
         g1 = jax.tree.map(lambda x: np.asarray(x[0]), g)
         rows.append({"gait": str(path), "replicas": 1, "judged": judge(morph, cfg, g1, names, args.worlds)})
-        print(json.dumps({k: v for k, v in rows[-1].items()}), flush=True)
+        doc = save()
     for config in args.configs if args.generations > 0 else []:
         for k in args.replicas:
             for r in evolved(config, k, args, base):
-                morph = morphology.load(config)
-                judged = judge(morph, r["cfg"], r["genome"], names, args.worlds)
+                judged = judge(morphology.load(config), r["cfg"], r["genome"], names, args.worlds)
                 row = {
                     "gait": f"{config} seed {r['seed']}",
                     **{x: r[x] for x in ("replicas", "seed", "fitness_evolved")},
                 }
                 rows.append(row | {"seconds_per_generation": r["seconds_per_generation"], "judged": judged})
-                print(json.dumps(rows[-1]), flush=True)
-    doc = {
-        "device": jax.devices()[0].device_kind,
-        "settings": {k: getattr(args, k) for k in ("population", "generations", "seconds", "stat", "seeds", "worlds")},
-        "settings_preset": args.settings,
-        "evolved_on": args.backend,
-        "rows": rows,
-    }
-    (args.out / "transfer.json").write_text(json.dumps(doc, indent=1))
-    (args.out / "transfer.md").write_text(table(rows, names) + "\n")
+                doc = save()
     print(table(rows, names))
     return doc
 
