@@ -75,3 +75,25 @@ def replicate(tree):
         return jax.make_array_from_callback(x.shape, sh, lambda index: x[index])
 
     return jax.tree.map(put, tree)
+
+
+def agreed_signal(got: int | None, generation: int) -> int | None:
+    """The signal any process received, the same on every process at generation boundary
+    ``generation``: each stops at the same boundary, so no process waits in a collective that the
+    others left. SIGINT (and SIGTERM where our handler holds it) through one all-gather of the flags;
+    SIGTERM in a multi-process run is first caught by JAX's preemption service, whose sync point
+    (``reached_preemption_sync_point``, called every generation) says when all processes reached it."""
+    if jax.process_count() == 1:
+        return got
+    import signal
+
+    from jax.experimental import multihost_utils
+
+    top = int(np.max(multihost_utils.process_allgather(np.int32(got or 0))))
+    if top:
+        return top
+    try:
+        preempted = multihost_utils.reached_preemption_sync_point(generation)
+    except RuntimeError:  # the preemption service is off (jax_enable_preemption_service)
+        preempted = False
+    return int(signal.SIGTERM) if preempted else None

@@ -30,7 +30,11 @@ class Signals:
             raise KeyboardInterrupt
 
     def before(self, loop):
-        return None if self.got is None else f"signal {self.got}"
+        """At a generation boundary: stop on a signal this or (several processes) any process got."""
+        from . import distributed  # loaded with JAX by then (this module loads before JAX)
+
+        got = distributed.agreed_signal(self.got, loop.generation)
+        return None if got is None else f"signal {got}"
 
     def restore(self) -> None:
         for sig, h in self.old.items():

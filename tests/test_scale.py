@@ -134,3 +134,30 @@ def test_islands_migrate_the_best_around_the_ring(tmp_path):
     # migrated at generation 2: island k now holds island k-1's best, which it keeps (elitism)
     for k in range(3):
         assert r.history[k][2]["best"] >= max(r.history[(k - 1) % 3][1]["best"], r.history[k][1]["best"]) - 1e-6
+
+
+def test_a_signal_to_one_process_of_a_multi_process_run_stops_every_process_at_one_boundary(tmp_path):
+    """SIGTERM to process 1 alone: both processes agree at the next generation boundary, checkpoint
+    together at that generation and exit 130."""
+    import signal
+    import time
+
+    out = tmp_path / "r"
+    port = free_port()
+    cmd = [sys.executable, "-m", "mtran_jax.cli", "evolve", "two_module", "--backend", "mjx", "--population", "4"]
+    cmd += ["--generations", "500", "--seconds", "0.15", "--set", "ga.stop_tolerance=0", "--out", str(out), "--quiet"]
+    cmd += ["--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id"]
+    procs = [
+        subprocess.Popen([*cmd, str(i)], env=forced_cpu_devices(1), stderr=subprocess.PIPE, text=True) for i in (0, 1)
+    ]
+    metrics, t0 = out / "metrics.jsonl", time.time()
+    while (not metrics.exists() or len(metrics.read_text().splitlines()) < 2) and time.time() - t0 < 600:
+        time.sleep(0.2)
+    procs[1].send_signal(signal.SIGTERM)
+    errs = [p.communicate(timeout=300)[1] for p in procs]
+    assert [p.returncode for p in procs] == [130, 130], [e[-600:] for e in errs]
+    assert f"resume with mtran evolve --resume {out}" in errs[0].strip().splitlines()[-1]
+    from mtran_jax import runs
+
+    run = runs.load(out)  # the checkpoint both wrote, at the generation metrics.jsonl ends on
+    assert run.generation == len(metrics.read_text().splitlines()) == len(run.history[0]) >= 2
