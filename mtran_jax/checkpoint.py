@@ -4,6 +4,7 @@ every generation, asynchronous; restore falls back past a damaged latest checkpo
 from __future__ import annotations
 
 import contextlib
+import gc
 import io
 import logging
 from pathlib import Path
@@ -16,6 +17,9 @@ import orbax.checkpoint as ocp
 from .errors import MtranError
 
 logging.getLogger("absl").setLevel(logging.ERROR)
+# a damaged checkpoint's failed reads end as asyncio tasks whose errors asyncio logs when they are
+# collected, later than any redirect around the restore; the restore reports them in one line instead
+logging.getLogger("asyncio").setLevel(logging.CRITICAL)
 
 
 class Checkpoints:
@@ -53,6 +57,8 @@ class Checkpoints:
                     raise ValueError("no run metadata")
                 return step, jax.tree.map(np.asarray, r.state), r.meta, warnings
             except Exception as e:  # a damaged checkpoint: report it and use the one before
+                with contextlib.redirect_stderr(io.StringIO()):
+                    gc.collect()  # its failed reader tasks, collected (and printed) here, not later
                 warnings.append(
                     f"checkpoint {step} in {self.dir} is damaged ({type(e).__name__}); using an earlier one"
                 )

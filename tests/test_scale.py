@@ -39,36 +39,25 @@ def free_port() -> int:
 
 
 def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
+    """One evolution on 4 devices of one process, on 2 processes of 2 devices (jax.distributed) and on
+    one device; the two processes also stop together on a SIGTERM sent to process 1 alone (JAX's
+    preemption sync point: both checkpoint at one generation boundary and exit 130)."""
+    import signal
+    import time
+
+    from mtran_jax import runs
+
     out = tmp_path / "sharded"
     two_hosts = tmp_path / "two_processes"
-    # the same evolution as two processes ("hosts") of 2 devices each, through jax.distributed:
     # process 0 from the options, process 1 from the environment variables
     port = free_port()
-    cmd = [
-        sys.executable,
-        "-m",
-        "mtran_jax.cli",
-        "evolve",
-        "two_module",
-        "--backend",
-        "mjx",
-        "--population",
-        "8",
-        "--generations",
-        "2",
-        "--seconds",
-        "0.45",
-        "--set",
-        "ga.stop_tolerance=0",
-        "--out",
-        str(two_hosts),
-        "--quiet",
-    ]
+    cmd = [sys.executable, "-m", "mtran_jax.cli", "evolve", "two_module", "--backend", "mjx", "--population", "8"]
+    cmd += ["--generations", "500", "--seconds", "0.45", "--set", "ga.stop_tolerance=0", "--out", str(two_hosts)]
+    cmd += ["--quiet"]
     procs = [
         subprocess.Popen(
             [*cmd, "--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id", "0"],
             env=forced_cpu_devices(2),
-            stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
         ),
@@ -76,24 +65,30 @@ def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
             cmd,
             env=forced_cpu_devices(2)
             | {"JAX_COORDINATOR_ADDRESS": f"localhost:{port}", "JAX_NUM_PROCESSES": "2", "JAX_PROCESS_ID": "1"},
-            stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
         ),
     ]
-    p = subprocess.run(
+    p = subprocess.Popen(
         [sys.executable, "-c", SHARDED, str(out)],
         env=forced_cpu_devices(4),
-        capture_output=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
         text=True,
-        timeout=900,
     )
-    assert p.returncode == 0, p.stderr[-2000:]
-    h = json.loads(p.stdout.strip().splitlines()[-1])
-    for q in procs:
-        _, err = q.communicate(timeout=900)
-        assert q.returncode == 0, err[-2000:]
-    hosts = [json.loads(line) for line in (two_hosts / "metrics.jsonl").read_text().splitlines()]
+    metrics, t0 = two_hosts / "metrics.jsonl", time.time()
+    while (not metrics.exists() or len(metrics.read_text().splitlines()) < 2) and time.time() - t0 < 900:
+        time.sleep(0.2)
+    procs[1].send_signal(signal.SIGTERM)
+    errs = [q.communicate(timeout=900)[1] for q in procs]
+    assert [q.returncode for q in procs] == [130, 130], [e[-800:] for e in errs]
+    assert f"resume with mtran evolve --resume {two_hosts}" in errs[0].strip().splitlines()[-1]
+    done = runs.load(two_hosts).generation  # the checkpoint both wrote, where metrics.jsonl ends
+    assert done == len(metrics.read_text().splitlines()) >= 2
+    stdout, stderr = p.communicate(timeout=900)
+    assert p.returncode == 0, stderr[-2000:]
+    h = json.loads(stdout.strip().splitlines()[-1])
+    hosts = [json.loads(line) for line in metrics.read_text().splitlines()][:2]
     strip = lambda rows: [{k: v for k, v in x.items() if k != "seconds"} for x in rows]  # noqa: E731
     assert strip(hosts) == strip(h["four"][0])  # same 4 devices, same per-device batch: identical
     for a, b in zip(h["four"][0], h["one"][0], strict=True):  # XLA may reorder float sums: 1e-4 relative
@@ -104,8 +99,8 @@ def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
     assert [x["generation"] for x in r.history[0]] == [1, 2, 3]
     assert strip(r.history[0][:2]) == strip(h["four"][0])
     # and the checkpoint the two processes wrote together restores in this one process
-    r2 = evolve(resume=two_hosts, generations=3, outputs=False)
-    assert strip(r2.history[0][:2]) == strip(hosts) and len(r2.history[0]) == 3
+    r2 = evolve(resume=two_hosts, generations=done + 1, outputs=False)
+    assert strip(r2.history[0][:2]) == strip(hosts) and len(r2.history[0]) == done + 1
 
 
 def test_islands_migrate_the_best_around_the_ring(tmp_path):
@@ -134,30 +129,3 @@ def test_islands_migrate_the_best_around_the_ring(tmp_path):
     # migrated at generation 2: island k now holds island k-1's best, which it keeps (elitism)
     for k in range(3):
         assert r.history[k][2]["best"] >= max(r.history[(k - 1) % 3][1]["best"], r.history[k][1]["best"]) - 1e-6
-
-
-def test_a_signal_to_one_process_of_a_multi_process_run_stops_every_process_at_one_boundary(tmp_path):
-    """SIGTERM to process 1 alone: both processes agree at the next generation boundary, checkpoint
-    together at that generation and exit 130."""
-    import signal
-    import time
-
-    out = tmp_path / "r"
-    port = free_port()
-    cmd = [sys.executable, "-m", "mtran_jax.cli", "evolve", "two_module", "--backend", "mjx", "--population", "4"]
-    cmd += ["--generations", "500", "--seconds", "0.15", "--set", "ga.stop_tolerance=0", "--out", str(out), "--quiet"]
-    cmd += ["--coordinator", f"localhost:{port}", "--num-processes", "2", "--process-id"]
-    procs = [
-        subprocess.Popen([*cmd, str(i)], env=forced_cpu_devices(1), stderr=subprocess.PIPE, text=True) for i in (0, 1)
-    ]
-    metrics, t0 = out / "metrics.jsonl", time.time()
-    while (not metrics.exists() or len(metrics.read_text().splitlines()) < 2) and time.time() - t0 < 600:
-        time.sleep(0.2)
-    procs[1].send_signal(signal.SIGTERM)
-    errs = [p.communicate(timeout=300)[1] for p in procs]
-    assert [p.returncode for p in procs] == [130, 130], [e[-600:] for e in errs]
-    assert f"resume with mtran evolve --resume {out}" in errs[0].strip().splitlines()[-1]
-    from mtran_jax import runs
-
-    run = runs.load(out)  # the checkpoint both wrote, at the generation metrics.jsonl ends on
-    assert run.generation == len(metrics.read_text().splitlines()) == len(run.history[0]) >= 2

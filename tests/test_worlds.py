@@ -127,7 +127,10 @@ def _run(tmp, name, generations, more=(), resume=False):
     return [json.loads(x) for x in (out / "metrics.jsonl").read_text().splitlines()]
 
 
-def test_one_replica_is_the_plain_run_and_replicas_resume_exactly(tmp_path):
+def test_one_replica_is_the_plain_run_and_replicas_resume_exactly(tmp_path, two_module):
+    morph, mjm, ep, cfg = two_module  # K = 1 is no replica plan: every backend runs its plain episode
+    assert worlds.replicas(settings.override(cfg, {"fitness.replicas": 1}), mjm, ep) is None
+    assert worlds.replicas(settings.override(cfg, {"fitness.replicas": 2}), mjm, ep).count == 2
     plain = _run(tmp_path, "plain", 2)
     one = _run(tmp_path, "one", 2, ["fitness.replicas=1"])
     key = lambda rows: [(r["best"], r["mean"], r["std"]) for r in rows]  # noqa: E731
