@@ -118,16 +118,33 @@ def _summary(morph, m) -> str:
     return "\n".join(lines)
 
 
+def _picture_file(path: str, width: int, height: int) -> None:
+    """A picture the renderer can write: a size of at least a pixel, a format known by its suffix."""
+    from PIL import Image
+
+    for name, v in (("--width", width), ("--height", height)):
+        if v < 1:
+            raise MtranError(f"{name} {v}: must be at least 1 pixel")
+    formats = {e for e, f in Image.registered_extensions().items() if f in Image.SAVE}
+    if Path(path).suffix.lower() not in formats:
+        raise MtranError(f"--out {path}: name a picture file (.png, .jpg, ...), not {Path(path).suffix or 'no suffix'}")
+
+
 def cmd_show(args) -> int:
     from . import mjcf, morphology
 
+    if args.out:
+        _picture_file(args.out, args.width, args.height)
     morph = morphology.load(args.config)
     m = mjcf.build_model(morph, _settings(args))
     print(_summary(morph, m))
     if args.out:
         from . import render
 
-        render.picture(m, mjcf.init_data(m).qpos, args.out, args.width, args.height)
+        try:
+            render.picture(m, mjcf.init_data(m).qpos, args.out, args.width, args.height)
+        except OSError as e:
+            raise MtranError(f"--out {args.out}: cannot write ({e.strerror or e})") from None
         print(f"picture: {args.out}")
     return 0
 

@@ -187,3 +187,21 @@ def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():
     bad["ga"]["s_rate"] = 2.0  # a tree edited behind override's back is still checked
     with pytest.raises(MtranError, match="ga.s_rate: must be in"):
         settings.typed(bad)
+
+
+@pytest.mark.parametrize(
+    "args, said",
+    [
+        (["--width", "0", "--out", "p.png"], "--width 0: must be at least 1 pixel"),
+        (["--out", "picture"], "--out {d}/picture: name a picture file (.png, .jpg, ...), not no suffix"),
+        (["--out", "p.xyz"], "--out {d}/p.xyz: name a picture file"),
+        (["--out", "missing/p.png"], "--out {d}/missing/p.png: cannot write"),
+    ],
+)
+def test_a_picture_that_cannot_be_written_is_one_line(tmp_path, args, said, capsys):
+    from mtran_jax import cli
+
+    args = [a if not a.endswith(("png", "xyz", "picture")) else str(tmp_path / a) for a in args]
+    assert cli.main(["show", "two_module", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert said.format(d=tmp_path) in err and len(err.splitlines()) == 1 and not list(tmp_path.iterdir())
