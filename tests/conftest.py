@@ -7,8 +7,12 @@ import pytest
 
 import mtran_jax  # noqa: F401  (process defaults before jax loads)
 
-# compiled programs are cached on disk between test runs
-jax.config.update("jax_compilation_cache_dir", os.path.join(os.path.dirname(__file__), "..", ".jax_cache"))
+# compiled programs are cached on disk between test runs, and shared with the command-line runs the
+# tests start (JAX reads these variables at start-up): the same small programs compile once per suite
+CACHE = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".jax_cache"))
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", CACHE)
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 from mtran_jax import episode, mjcf, morphology, settings  # noqa: E402

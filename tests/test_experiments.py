@@ -248,5 +248,11 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
         j = r["judged"]["cpu"]
         assert j["worlds_valid"] == 3 and j["worlds_fitness_min"] <= j["worlds_fitness_median"]
     assert rows[2]["seconds_per_generation"] > 0 and (tmp_path / "transfer.md").exists()
-    again = transfer.main([*args, "--best", str(GAITS / "thread.json")])  # the fresh worlds are the same
-    assert again["rows"][0]["judged"] == rows[0]["judged"]
+    from mtran_jax import episode, mjcf, morphology, settings
+
+    cfg = settings.override(settings.defaults(), {"episode.seconds": 0.3})
+    morph = morphology.load("two_module")
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    ep = episode.make_episode(mjm, morph, cfg)
+    a, b = (transfer.fresh_worlds(cfg, mjm, ep, 3) for _ in range(2))  # every call judges in the same worlds
+    assert all((x == y).all() for x, y in zip(a, b, strict=True))
