@@ -34,31 +34,48 @@ def fresh_worlds(cfg, mjm, ep, count: int) -> worlds.World:
     return worlds.for_generation(jax.random.PRNGKey(FRESH_KEY), r, count, ep.num, mjm.nbody, ep.n_ctrl)
 
 
-def judge(morph, cfg, g: genome.Genome, names: list[str], count: int) -> dict:
-    """One gait on each backend: unperturbed, and on ``count`` fresh worlds."""
-    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
-    ep = episode.make_episode(mjm, morph, cfg)
-    w = fresh_worlds(cfg, mjm, ep, count)
-    many = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (count,) + x.shape), g)
-    out = {}
-    for name in names:
-        sim = runner.make_backend(name, mjm, ep, sizes=runner.pool_sizes(name, mjm, cfg))
-        one = jax.device_get(sim.evaluate(jax.tree.map(lambda x: jnp.asarray(x)[None], g)))
-        m = jax.device_get(sim.evaluate(many, w))
-        sim.close()
-        f0, f, s = float(one.fitness[0]), np.asarray(m.fitness), 100 * np.asarray(m.speed)
-        out[name] = {
-            "fitness": f0,
-            "speed_cm_s": 100 * float(one.speed[0]),
-            "worlds_fitness_median": float(np.median(f)),
-            "worlds_fitness_q25": float(np.quantile(f, 0.25)),
-            "worlds_fitness_min": float(f.min()),
-            "keeps": float(np.median(f) / f0) if f0 > 0 else None,
-            "worlds_speed_cm_s_median": float(np.nanmedian(s)),
-            "worlds_speed_cm_s_iqr": [float(np.nanquantile(s, 0.25)), float(np.nanquantile(s, 0.75))],
-            "worlds_valid": int(np.sum(m.valid)),
-        }
-    return out
+class Judge:
+    """Judges gaits on each backend, unperturbed and on ``count`` fresh worlds, keeping one model, its
+    fresh worlds and one backend per physics, so the gaits of one configuration share compiled episodes."""
+
+    def __init__(self, names: list[str], count: int):
+        self.names, self.count, self.made = names, count, {}
+
+    def physics(self, morph, cfg):  # the replica settings change the run, not the model or the episode
+        fit = {k: v for k, v in cfg["fitness"].items() if k not in ("replicas", "replica_stat")}
+        key = (repr(morph), json.dumps(cfg | {"fitness": fit}, sort_keys=True))
+        if key not in self.made:
+            mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+            ep = episode.make_episode(mjm, morph, cfg)
+            sims = {n: runner.make_backend(n, mjm, ep, sizes=runner.pool_sizes(n, mjm, cfg)) for n in self.names}
+            self.made[key] = (fresh_worlds(cfg, mjm, ep, self.count), sims)
+        return self.made[key]
+
+    def __call__(self, morph, cfg, g: genome.Genome) -> dict:
+        w, sims = self.physics(morph, cfg)
+        many = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (self.count,) + x.shape), g)
+        out = {}
+        for name, sim in sims.items():
+            one = jax.device_get(sim.evaluate(jax.tree.map(lambda x: jnp.asarray(x)[None], g)))
+            m = jax.device_get(sim.evaluate(many, w))
+            f0, f, s = float(one.fitness[0]), np.asarray(m.fitness), 100 * np.asarray(m.speed)
+            out[name] = {
+                "fitness": f0,
+                "speed_cm_s": 100 * float(one.speed[0]),
+                "worlds_fitness_median": float(np.median(f)),
+                "worlds_fitness_q25": float(np.quantile(f, 0.25)),
+                "worlds_fitness_min": float(f.min()),
+                "keeps": float(np.median(f) / f0) if f0 > 0 else None,
+                "worlds_speed_cm_s_median": float(np.nanmedian(s)),
+                "worlds_speed_cm_s_iqr": [float(np.nanquantile(s, 0.25)), float(np.nanquantile(s, 0.75))],
+                "worlds_valid": int(np.sum(m.valid)),
+            }
+        return out
+
+    def close(self) -> None:
+        for _, sims in self.made.values():
+            for sim in sims.values():
+                sim.close()
 
 
 def evolved(config: str, k: int, args, base) -> list[dict]:
@@ -150,25 +167,26 @@ def main(argv=None) -> dict:
         print(json.dumps(rows[-1]), flush=True)
         return doc
 
-    doc = None
+    doc, judge = None, Judge(names, args.worlds)
     for path in args.best:
         morph, saved, g = fidelity.load_genomes(path, top=1)
         cfg = settings.override(
             settings.load(args.settings, saved=saved.get("settings")), {"episode.seconds": args.seconds}
         )
         g1 = jax.tree.map(lambda x: np.asarray(x[0]), g)
-        rows.append({"gait": str(path), "replicas": 1, "judged": judge(morph, cfg, g1, names, args.worlds)})
+        rows.append({"gait": str(path), "replicas": 1, "judged": judge(morph, cfg, g1)})
         doc = save()
     for config in args.configs if args.generations > 0 else []:
         for k in args.replicas:
             for r in evolved(config, k, args, base):
-                judged = judge(morphology.load(config), r["cfg"], r["genome"], names, args.worlds)
+                judged = judge(morphology.load(config), r["cfg"], r["genome"])
                 row = {
                     "gait": f"{config} seed {r['seed']}",
                     **{x: r[x] for x in ("replicas", "seed", "fitness_evolved")},
                 }
                 rows.append(row | {"seconds_per_generation": r["seconds_per_generation"], "judged": judged})
                 doc = save()
+    judge.close()
     print(table(rows, names))
     return doc
 

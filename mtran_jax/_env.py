@@ -10,6 +10,8 @@
   does not reach Warp's kernels. ``mtran`` decides it per command before JAX starts
   (``set_deterministic``): on for ``--deterministic`` and the mjx backend, off for warp.
 - Headless rendering through EGL where libEGL exists, unless MUJOCO_GL is set.
+- ``mtran evolve`` keeps JAX's compiled programs on disk (``compilation_cache``), so a second run of
+  the same shapes loads them instead of compiling.
 """
 
 import os
@@ -70,3 +72,18 @@ def gpu_likely() -> bool:
         return False
     plugin = any(importlib.util.find_spec(n) for n in ("jax_cuda13_plugin", "jax_cuda12_plugin"))
     return plugin and os.path.exists("/proc/driver/nvidia/version")
+
+
+def compilation_cache(backend: str) -> str | None:
+    """Turn on JAX's persistent compilation cache for a run on ``backend``: in JAX_COMPILATION_CACHE_DIR
+    where the user set it, else ``$XDG_CACHE_HOME/mtran_jax/jax`` (``~/.cache/mtran_jax/jax``);
+    MTRAN_CACHE=0 leaves it off. Not for warp: its programs call Warp's kernels through callbacks
+    registered per process, which a program loaded from disk would not find. Returns the folder."""
+    if os.environ.get("MTRAN_CACHE", "1") == "0" or backend == "warp" or (backend == "auto" and gpu_likely()):
+        return None
+    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = os.environ.get("JAX_COMPILATION_CACHE_DIR") or os.path.join(home, "mtran_jax", "jax")
+    import jax
+
+    jax.config.update("jax_compilation_cache_dir", folder)
+    return folder

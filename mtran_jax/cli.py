@@ -20,18 +20,29 @@ PAPER = {"ga.population": 150, "ga.generations": 150, "episode.seconds": 15.0}
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse whose errors are one line, with a suggestion for a misspelt option."""
+    """argparse whose errors are one line, with a suggestion for a misspelt option (among the options of
+    the subcommand given) or the subcommand an option belongs to."""
+
+    def parse_known_args(self, args=None, namespace=None):
+        self.given = list(sys.argv[1:] if args is None else args)
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str):
         hint = ""
         if "unrecognized arguments:" in message:
-            bad = message.split(":", 1)[1].split()[0]
+            bad = message.split(":", 1)[1].split()[0].split("=")[0]
             opts = [o for a in self._actions for o in a.option_strings]
-            for a in self._actions:  # and the options of every subcommand
-                if isinstance(a, argparse._SubParsersAction):
-                    opts += [o for sub in a.choices.values() for b in sub._actions for o in b.option_strings]
-            close = difflib.get_close_matches(bad.split("=")[0], opts, 1)
-            hint = f" (did you mean {close[0]}?)" if close else ""
+            subs = {
+                n: p for a in self._actions if isinstance(a, argparse._SubParsersAction) for n, p in a.choices.items()
+            }
+            given = next((a for a in getattr(self, "given", []) if a in subs), None)
+            options = {n: [o for b in p._actions for o in b.option_strings] for n, p in subs.items()}
+            owners = [n for n, o in options.items() if bad in o and n != given]
+            close = difflib.get_close_matches(bad, opts + options.get(given, sum(options.values(), [])), 1, 0.7)
+            if given and owners and bad not in options[given]:
+                hint = f" ({bad} is an option of mtran {owners[0]}, not of mtran {given})"
+            elif close and close[0] != bad:
+                hint = f" (did you mean {close[0]}?)"
         self.exit(2, f"{self.prog}: error: {message}{hint}\n")
 
 
@@ -254,6 +265,7 @@ def _resume(args, log):
         log=log,
         time_limit=args.time_limit,
         signals=args.signals,
+        video=not args.no_video,
     )
 
 
@@ -287,15 +299,18 @@ def _new_run(args, log):
         log=log,
         time_limit=args.time_limit,
         signals=args.signals,
+        video=not args.no_video,
     )
 
 
 def cmd_evolve(args) -> int:
     from . import distributed, runner
 
-    if _intended_backend(args) == "cpu":
+    backend = _intended_backend(args)
+    if backend == "cpu":
         runner.cpu_only()
     _determinism(args)
+    _env.compilation_cache(backend)
     if args.distributed or distributed.requested(args.coordinator):
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         args.quiet = args.quiet or not distributed.is_primary()
@@ -388,6 +403,7 @@ def _evolve_parser(p) -> None:
         "--time-limit", type=float, metavar="SECONDS", help="stop, checkpointed, before passing this wall time"
     )
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--no-video", action="store_true", help="the report without the best gait's video")
     g = p.add_argument_group("several processes / hosts (jax.distributed; or JAX_COORDINATOR_ADDRESS etc.)")
     g.add_argument("--distributed", action="store_true", help="join with JAX's cluster detection (Slurm, Open MPI)")
     g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0")

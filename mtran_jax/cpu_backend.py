@@ -82,7 +82,7 @@ class CpuBackend:
         self.qvel_sl = slice(t + mjm.nq, t + mjm.nq + mjm.nv)
         self.cpu = jax.devices("cpu")[0]
         self.host = host(ep)
-        self.root = int(mjm.jnt_bodyid[np.flatnonzero(mjm.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]])
+        self.root = W.root_body(mjm)
 
     def warmup(self, genomes: Genome) -> None:
         """Compiles the CPG and metric steps for this batch shape (kept out of timings): the

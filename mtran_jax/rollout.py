@@ -118,7 +118,7 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworl
     qadr, dadr = np.asarray(ep.qadr), np.asarray(ep.dadr)  # numpy: constants of any trace that uses the function
     warp = impl == "warp"
     subtree = W.subtrees(mjm)
-    root = int(mjm.jnt_bodyid[np.flatnonzero(mjm.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]])
+    root = W.root_body(mjm)
 
     def episode(genome: Genome, world: W.World | None = None):
         mxw, start = (mx, d0) if world is None else in_world(mx, d0, qadr, subtree, world)

@@ -303,6 +303,7 @@ def evolve(
     force: bool = False,
     progress: bool = False,
     outputs: bool = True,
+    video: bool = True,
     log=None,
     time_limit: float | None = None,
     signals: callbacks.Signals | None = None,
@@ -349,10 +350,10 @@ def evolve(
         sim.close()
         for cb in cbs if not trained else []:  # a start that failed: the checkpoints closed, nothing saved
             cb.stopping(loop)
-    return _result(setup, loop, morph, outputs, log)
+    return _result(setup, loop, morph, outputs, log, video)
 
 
-def _result(setup: Setup, loop: Loop, morph, outputs: bool, log) -> Result:
+def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool = True) -> Result:
     """The run's result; a finished (or time-limited) run's report written into its folder."""
     if loop.reason is not None and loop.reason.startswith("signal"):
         gen, n = loop.generation, len(setup.seeds)
@@ -363,7 +364,7 @@ def _result(setup: Setup, loop: Loop, morph, outputs: bool, log) -> Result:
     if setup.out is not None and outputs and distributed.is_primary():
         from . import report
 
-        report.write_run(setup.out, morph, setup.cfg, result, log)
+        report.write_run(setup.out, morph, setup.cfg, result, log, video)
     return result
 
 

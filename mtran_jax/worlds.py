@@ -117,6 +117,11 @@ def pushing(world: World, t, xp=jnp):
 FIELDS = ("geom_friction", "body_mass", "body_inertia", "body_subtreemass", "actuator_gainprm", "actuator_biasprm")
 
 
+def root_body(mjm: mujoco.MjModel) -> int:
+    """The body the push acts on: the one of the robot's free joint."""
+    return int(mjm.jnt_bodyid[np.flatnonzero(mjm.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]])
+
+
 def subtrees(mjm: mujoco.MjModel) -> np.ndarray:
     """(nbody, nbody) 0/1: row i marks body i and its descendants (a subtree's mass is a row times
     the masses; MuJoCo C and Warp read it from the model, so a world that changes masses sets it)."""

@@ -19,6 +19,7 @@ def mtran(*args):
 BAD = [
     (["validate", "no_such_thing"], "no such file and no preset"),
     (["evolve", "two_module", "--popultion", "5"], "did you mean --population"),
+    (["evolve", "two_module", "--width", "5"], "--width is an option of mtran show, not of mtran evolve"),
     (["evolve", "two_module", "--set", "ga.sratee=0.3"], "unknown setting 'ga.sratee'"),
     (["evolve", "two_module", "--set", "ga.s_rate=-0.5"], "ga.s_rate: must be in (0, 1)"),
     (["evolve", "two_module", "--population", "2"], "ga.population: must be at least 4"),
@@ -172,14 +173,23 @@ def test_gpu_runs_are_deterministic_unless_turned_off(value, expected):
 
 
 def test_the_deterministic_flag_is_set_before_jax_starts_and_recorded(tmp_path):
-    env = {k: v for k, v in os.environ.items() if k not in ("XLA_FLAGS", "MTRAN_DETERMINISTIC")}
-    env["MTRAN_DETERMINISTIC"] = "0"
-    run = f"evolve two_module --deterministic --population 4 --generations 1 --seconds 0.15 --out {tmp_path} --quiet"
+    """Also: an evolve keeps its compiled programs in the user's cache folder (JAX's persistent cache)."""
+    drop = (
+        "XLA_FLAGS",
+        "MTRAN_DETERMINISTIC",
+        "JAX_COMPILATION_CACHE_DIR",
+        "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS",
+    )
+    env = {k: v for k, v in os.environ.items() if k not in drop}
+    env |= {"MTRAN_DETERMINISTIC": "0", "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    out = tmp_path / "r"
+    run = f"evolve two_module --deterministic --population 4 --generations 1 --seconds 0.15 --out {out} --quiet"
     code = f"import os; from mtran_jax import cli; cli.main({run.split()!r}); print(os.environ['XLA_FLAGS'])"
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0 and "xla_gpu_deterministic_ops=true" in p.stdout, p.stderr[-500:]
-    doc = json.loads((tmp_path / "config.json").read_text())
+    doc = json.loads((out / "config.json").read_text())
     assert doc["deterministic"] is True and doc["backend"] == "cpu"
+    assert any((tmp_path / "cache" / "mtran_jax" / "jax").iterdir())  # the GA step compiles for over 1 s
 
 
 def test_a_cpu_run_keeps_jax_off_the_gpu(tmp_path):

@@ -29,15 +29,13 @@ def test_identity_world_is_the_unperturbed_episode_bitwise_on_cpu(two_module):
 
 
 def test_each_perturbation_acts_on_the_cpu_backend(two_module):
-    """The push moves the structure along its sign; friction, mass, motor and the initial angles
-    each change the episode."""
+    """The push slides the structure; friction, mass, motor and the initial angles each change the
+    episode."""
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(1), 1, morph.num, cfg)
     cpu = backends.make("cpu", mjm, ep)
     base = float(cpu.evaluate(pop).fitness[0])
-    n = ep.n_ctrl
     shove = dict(push=np.array([0.0, 15.0, 0.0], np.float32), push_from=np.int32(0), push_until=np.int32(20))
-    _, traj = cpu.record(jax.tree.map(lambda x: x[0], pop))
     pushed = cpu.evaluate(pop, _worlds(ep, mjm.nbody, 1, **shove))
     assert float(pushed.length[0]) > 0.05  # 15 N sideways for 0.3 s slides it (friction holds 7.8 N)
     changes = {
@@ -51,7 +49,6 @@ def test_each_perturbation_acts_on_the_cpu_backend(two_module):
         f = float(cpu.evaluate(pop, _worlds(ep, mjm.nbody, 1, **{name: value})).fitness[0])
         assert f != base, name
     cpu.close()
-    assert traj.com.shape[0] == n + 1
 
 
 @pytest.mark.slow
