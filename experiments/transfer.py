@@ -5,8 +5,9 @@ For each configuration and each replica count K (``fitness.replicas``), a batch 
 ``mtran_jax.worlds`` per genome, scored by ``--stat``); each seed's best gait is then evaluated on every
 backend of ``--eval-backends``, unperturbed and on ``--worlds`` fresh perturbed worlds (a key no run
 drew from). Reported per gait and backend: the unperturbed fitness, the median / q25 / min fitness over
-the fresh worlds and their ratio to the unperturbed fitness on the same backend ("keeps"), speed
-median and spread; per run the cost of a generation. ``--best`` adds shipped gaits (K as evolved: 1).
+the fresh worlds and their ratio to the unperturbed fitness on the same backend ("keeps") and on the
+backend the gait evolved on ("keeps_own"), speed median and spread; per run the cost of a generation.
+``--best`` adds shipped gaits (K as evolved: 1; ``--best-backend`` names where they evolved).
 
   python experiments/transfer.py --out runs/transfer --configs four_legged wheel thread --replicas 1 8
   python experiments/transfer.py --out runs/transfer --population 20 --generations 5 --seconds 3   # reduced
@@ -107,6 +108,7 @@ def evolved(config: str, k: int, args, base) -> list[dict]:
                 "seed": s,
                 "fitness_evolved": best["fitness"],
                 "seconds_per_generation": float(np.median(per)),
+                "evolved_on": json.loads((folder / "config.json").read_text())["backend"],
                 "genome": genome.Genome(*(np.asarray(x) for x in best["genome"])),
                 "cfg": cfg,
             }
@@ -114,9 +116,20 @@ def evolved(config: str, k: int, args, base) -> list[dict]:
     return rows
 
 
+def with_own(judged: dict, own: str | None) -> dict:
+    """Adds "keeps_own": each backend's median over the worlds against the unperturbed fitness on the
+    backend the gait evolved on (where it was judged too)."""
+    f0 = judged[own]["fitness"] if own in judged else None
+    for j in judged.values():
+        j["keeps_own"] = j["worlds_fitness_median"] / f0 if f0 is not None and f0 > 0 else None
+    return judged
+
+
 def table(rows: list[dict], names: list[str]) -> str:
     head = (
-        "| gait | K | s/gen | " + " | ".join(f"{b}: fitness, worlds median (keeps), speed cm/s" for b in names) + " |"
+        "| gait | K | s/gen | "
+        + " | ".join(f"{b}: fitness, worlds median (keeps; of the evolving backend's), speed cm/s" for b in names)
+        + " |"
     )
     lines = [head, "|" + "---|" * (3 + len(names))]
     for r in rows:
@@ -124,8 +137,9 @@ def table(rows: list[dict], names: list[str]) -> str:
         for b in names:
             j = r["judged"][b]
             keeps = "-" if j["keeps"] is None else f"{100 * j['keeps']:.0f}%"
+            own = "" if j.get("keeps_own") is None else f"; {100 * j['keeps_own']:.0f}%"
             lo, hi = j["worlds_speed_cm_s_iqr"]
-            cells.append(f"{j['fitness']:.1f}, {j['worlds_fitness_median']:.1f} ({keeps}), {lo:.1f}-{hi:.1f}")
+            cells.append(f"{j['fitness']:.1f}, {j['worlds_fitness_median']:.1f} ({keeps}{own}), {lo:.1f}-{hi:.1f}")
         cost = "-" if r.get("seconds_per_generation") is None else f"{r['seconds_per_generation']:.2f}"
         lines.append(f"| {r['gait']} | {r['replicas']} | {cost} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -145,6 +159,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--eval-backends", nargs="+", default=["cpu", "mjx", "warp"], choices=backends.NAMES)
     ap.add_argument("--worlds", type=int, default=32, help="fresh perturbed worlds per gait")
     ap.add_argument("--best", nargs="*", type=Path, default=[], help="best.json gaits to judge as well")
+    ap.add_argument("--best-backend", choices=backends.NAMES, help="the backend the --best gaits evolved on")
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -174,15 +189,16 @@ def main(argv=None) -> dict:
             settings.load(args.settings, saved=saved.get("settings")), {"episode.seconds": args.seconds}
         )
         g1 = jax.tree.map(lambda x: np.asarray(x[0]), g)
-        rows.append({"gait": str(path), "replicas": 1, "judged": judge(morph, cfg, g1)})
+        judged = with_own(judge(morph, cfg, g1), args.best_backend)
+        rows.append({"gait": str(path), "replicas": 1, "evolved_on": args.best_backend, "judged": judged})
         doc = save()
     for config in args.configs if args.generations > 0 else []:
         for k in args.replicas:
             for r in evolved(config, k, args, base):
-                judged = judge(morphology.load(config), r["cfg"], r["genome"])
+                judged = with_own(judge(morphology.load(config), r["cfg"], r["genome"]), r["evolved_on"])
                 row = {
                     "gait": f"{config} seed {r['seed']}",
-                    **{x: r[x] for x in ("replicas", "seed", "fitness_evolved")},
+                    **{x: r[x] for x in ("replicas", "seed", "fitness_evolved", "evolved_on")},
                 }
                 rows.append(row | {"seconds_per_generation": r["seconds_per_generation"], "judged": judged})
                 doc = save()

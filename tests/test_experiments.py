@@ -248,6 +248,8 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
         j = r["judged"]["cpu"]
         assert j["worlds_valid"] == 3 and j["worlds_fitness_min"] <= j["worlds_fitness_median"]
     assert rows[2]["seconds_per_generation"] > 0 and (tmp_path / "transfer.md").exists()
+    assert rows[0]["judged"]["cpu"]["keeps_own"] is None  # where the shipped gait evolved was not given
+    assert rows[1]["evolved_on"] == "cpu" and rows[1]["judged"]["cpu"]["keeps_own"] == rows[1]["judged"]["cpu"]["keeps"]
     from mtran_jax import episode, mjcf, morphology, settings
 
     cfg = settings.override(settings.defaults(), {"episode.seconds": 0.3})
