@@ -140,6 +140,7 @@ def test_evolve_then_resume_from_the_command_line(tmp_path):
         "ga.stop_tolerance=0",
     ]
     assert cli.main(args) == 0
+    assert [f.name for f in out.glob("best_gait.*")] in (["best_gait.mp4"], ["best_gait.gif"])
     rc, _, err = mtran("evolve", "two_module", "--out", str(out), "--backend", "cpu")
     assert rc == 2 and "--resume" in err
     assert cli.main(["evolve", "--resume", str(out), "--generations", "3", "--quiet"]) == 0
@@ -254,9 +255,9 @@ def test_compare_puts_a_seeds_batch_in_one_plot_and_table(tmp_path):
 
 def test_resuming_past_a_damaged_checkpoint_is_quiet(tmp_path):
     """One bit flipped in the newest checkpoint's data: one warning line, no third-party traceback."""
-    run = ["--population", "6", "--seconds", "0.3", "--backend", "cpu", "--quiet"]
+    run = ["--population", "6", "--seconds", "0.3", "--backend", "cpu", "--quiet", "--no-video"]
     rc, _, _ = mtran("evolve", "two_module", "--out", str(tmp_path / "r"), "--generations", "3", *run)
-    assert rc == 0
+    assert rc == 0 and (tmp_path / "r" / "fitness.png").exists() and not list((tmp_path / "r").glob("best_gait.*"))
     for f in (tmp_path / "r" / "checkpoints" / "3" / "state" / "d").iterdir():
         b = bytearray(f.read_bytes())
         b[len(b) // 2] ^= 0xFF
