@@ -74,12 +74,13 @@ def gpu_likely() -> bool:
     return plugin and os.path.exists("/proc/driver/nvidia/version")
 
 
-def compilation_cache(backend: str) -> str | None:
-    """Turn on JAX's persistent compilation cache for a run on ``backend``: in JAX_COMPILATION_CACHE_DIR
+def compilation_cache() -> str | None:
+    """Turn on JAX's persistent compilation cache (for a cpu or mjx run; not warp, whose programs call
+    Warp's kernels through FFI targets each process registers and numbers in the order it creates
+    them, so a program loaded from disk is not known to find its own): in JAX_COMPILATION_CACHE_DIR
     where the user set it, else ``$XDG_CACHE_HOME/mtran_jax/jax`` (``~/.cache/mtran_jax/jax``);
-    MTRAN_CACHE=0 leaves it off. Not for warp: its programs call Warp's kernels through callbacks
-    registered per process, which a program loaded from disk would not find. Returns the folder."""
-    if os.environ.get("MTRAN_CACHE", "1") == "0" or backend == "warp" or (backend == "auto" and gpu_likely()):
+    MTRAN_CACHE=0 leaves it off. Returns the folder."""
+    if os.environ.get("MTRAN_CACHE", "1") == "0":
         return None
     home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     folder = os.environ.get("JAX_COMPILATION_CACHE_DIR") or os.path.join(home, "mtran_jax", "jax")

@@ -309,8 +309,8 @@ def cmd_evolve(args) -> int:
     backend = _intended_backend(args)
     if backend == "cpu":
         runner.cpu_only()
-    _determinism(args)
-    _env.compilation_cache(backend)
+    if not _determinism(args):  # not for warp (_env.compilation_cache)
+        _env.compilation_cache()
     if args.distributed or distributed.requested(args.coordinator):
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         args.quiet = args.quiet or not distributed.is_primary()
@@ -337,9 +337,10 @@ def cmd_evolve(args) -> int:
     return 0
 
 
-def _determinism(args) -> None:
+def _determinism(args) -> bool:
     """XLA's deterministic GPU ops, decided before JAX starts: on with --deterministic or for the mjx
-    backend (unless MTRAN_DETERMINISTIC=0), off for warp (its kernels are not repeatable anyway)."""
+    backend (unless MTRAN_DETERMINISTIC=0), off for warp (its kernels are not repeatable anyway).
+    Returns whether the run will be on warp."""
     import os
 
     from .backends import WARP_NOT_REPEATABLE, warp_available
@@ -352,6 +353,7 @@ def _determinism(args) -> None:
         _env.set_deterministic(True)
     elif warp:
         _env.set_deterministic(False)
+    return warp
 
 
 def cmd_compare(args) -> int:
