@@ -353,7 +353,7 @@ def evolve(
     return _result(setup, loop, morph, outputs, log, video)
 
 
-def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool = True) -> Result:
+def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool) -> Result:
     """The run's result; a finished (or time-limited) run's report written into its folder."""
     if loop.reason is not None and loop.reason.startswith("signal"):
         gen, n = loop.generation, len(setup.seeds)

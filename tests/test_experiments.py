@@ -250,6 +250,11 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
     assert rows[2]["seconds_per_generation"] > 0 and (tmp_path / "transfer.md").exists()
     assert rows[0]["judged"]["cpu"]["keeps_own"] is None  # where the shipped gait evolved was not given
     assert rows[1]["evolved_on"] == "cpu" and rows[1]["judged"]["cpu"]["keeps_own"] == rows[1]["judged"]["cpu"]["keeps"]
+    judged = {
+        "cpu": {"fitness": 200.0, "worlds_fitness_median": 150.0},
+        "mjx": {"fitness": 50.0, "worlds_fitness_median": 40.0},
+    }
+    assert {b: j["keeps_own"] for b, j in transfer.with_own(judged, "cpu").items()} == {"cpu": 0.75, "mjx": 0.2}
     from mtran_jax import episode, mjcf, morphology, settings
 
     cfg = settings.override(settings.defaults(), {"episode.seconds": 0.3})
