@@ -2,7 +2,9 @@
 genomes.json's set) are evaluated under the same settings and MJCF on each of ``--backends`` (the first
 is the reference: by default MuJoCo C, the cpu backend, float64); the table gives median fitness and
 speed per backend and the median per-genome change against the reference (``fidelity.compare``: a
-backend that moves either by more than 5% does not keep the gaits).
+backend that moves either by more than 5% does not keep the gaits), and the set's own spread on the
+reference (its genomes with the initial CPG states moved by one part in a million): a set whose own
+spread exceeds 5% is chaotic, and no backend is judged on it.
 
   python experiments/backend_replay.py --best A/best.json [B/best.json ...] --settings calibrated --out DIR
   python experiments/backend_replay.py --best mtran_jax/gaits/four_legged.json --backends cpu warp mjx
@@ -46,18 +48,20 @@ def main(argv=None) -> dict:
         base = settings.load(args.settings, saved=best.get("settings"))
         cfg = settings.override(base, {"episode.seconds": args.seconds})
         runs = {b: replay(morph, cfg, g, b) for b in args.backends}
+        spread = fidelity.own_spread(runs[ref_name]["raw"], replay(morph, cfg, fidelity.jittered(g), ref_name)["raw"])
         row = {
             "configuration": morph.name,
             "best": str(path),
             "genomes": int(g.weights.shape[0]),
             "recorded_fitness": best.get("fitness"),
             "device": jax.devices()[0].device_kind,
+            "own_spread": spread,
         }
         for b in args.backends:
             row[b] = {k: v for k, v in runs[b].items() if k != "raw"}
         for i, a in enumerate(args.backends):  # every pair: the later against the earlier
             for b in args.backends[i + 1 :]:
-                row[f"{b}_vs_{a}"] = fidelity.compare(runs[a]["raw"], runs[b]["raw"])
+                row[f"{b}_vs_{a}"] = fidelity.compare(runs[a]["raw"], runs[b]["raw"], spread if a == ref_name else None)
             row[a]["per_genome"] = {k: runs[a]["raw"][k] for k in ("fitness", "speed")}
         if others:  # signed change of the medians, the first other backend against the reference
             b, r = runs[others[0]], runs[ref_name]
@@ -68,18 +72,20 @@ def main(argv=None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     doc = {"settings": args.settings, "seconds": args.seconds, "backends": args.backends, "rows": rows}
     (args.out / "backend_replay.json").write_text(json.dumps(doc, indent=1))
-    head = "| config | genomes | recorded | " + " | ".join(f"{b}: fitness | cm/s" for b in args.backends)
+    head = "| config | genomes | recorded | own spread | " + " | ".join(f"{b}: fitness | cm/s" for b in args.backends)
     pairs = [(a, b) for i, a in enumerate(args.backends) for b in args.backends[i + 1 :]]
     head += "".join(f" | {b} vs {a}: fitness, speed (median per-genome change) | keeps" for a, b in pairs) + " |"
-    lines = [head, "|" + "---|" * (3 + 2 * len(args.backends) + 2 * len(pairs))]
+    lines = [head, "|" + "---|" * (4 + 2 * len(args.backends) + 2 * len(pairs))]
+    keeps = {True: "yes", False: "no", None: "chaotic"}
     for r in rows:
         rec = "-" if r["recorded_fitness"] is None else f"{r['recorded_fitness']:.1f}"
-        cells = [r["configuration"], str(r["genomes"]), rec]
+        own = f"{100 * r['own_spread']['fitness']:.2f}%, {100 * r['own_spread']['speed']:.2f}%"
+        cells = [r["configuration"], str(r["genomes"]), rec, own]
         cells += [f"{r[b]['fitness']:.1f} | {r[b]['speed_cm_s']:.1f}" for b in args.backends]
         for a, b in pairs:
             c = r[f"{b}_vs_{a}"]
             cells.append(f"{100 * c['median_rel_fitness_change']:.2f}%, {100 * c['median_rel_speed_change']:.2f}%")
-            cells.append("yes" if c["keeps"] else "no")
+            cells.append(keeps[c["keeps"]])
         lines.append("| " + " | ".join(cells) + " |")
     (args.out / "backend_replay.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))

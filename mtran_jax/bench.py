@@ -9,7 +9,8 @@ Compile time (lower + compile) is reported apart from the steady state (best of
 lever), it also prints the fidelity of the lever: fixed sets of evolved genomes (``--fidelity``, by
 default the committed gaits of (a), thread and wheel, 8 each) evaluated under the reference settings
 and under the lever, on the backend timed, 15 s episodes; a lever that moves fitness or speed by more
-than 5% is not a default.
+than 5% is not a default. A set whose own spread (its genomes with their initial CPG states moved by
+one part in a million) exceeds 5% is chaotic: judged on validity alone (``fidelity.own_spread``).
 
   mtran bench --configs four_legged --pops 150 1500 --out bench.json
   mtran bench --backends warp mjx --pops 150 1500 8192 --cpu-pops 150 1500
@@ -245,10 +246,21 @@ def main(argv=None) -> dict:
         for p, g in zip(args.fidelity, gaits, strict=True):
             result["fidelity"]["gaits"].append(lever_fidelity(p, g, args.set, args.fidelity_seconds, backend))
             save()  # a run cut by a time limit keeps the gait sets it judged
-        result["fidelity"]["keeps"] = all(d["keeps"] for d in result["fidelity"]["gaits"])
-        print(f"{' '.join(args.set)}: " + ("keeps every gait set" if result["fidelity"]["keeps"] else "not a default"))
+        result["fidelity"]["keeps"] = keeps = verdict(result["fidelity"]["gaits"])
+        said = {
+            True: "keeps every gait set (a chaotic one: its validity)",
+            False: "not a default",
+            None: "every set chaotic",
+        }
+        print(f"{' '.join(args.set)}: {said[keeps]}")
         save()
     return result
+
+
+def verdict(judged: list[dict]) -> bool | None:
+    """A lever keeps the gaits when every set that is not chaotic keeps; None when every set is."""
+    said = [d["keeps"] for d in judged if d["keeps"] is not None]
+    return all(said) if said else None
 
 
 def lever_fidelity(path: str, gaits, pairs: list[str], seconds: float, backend: str) -> dict:
@@ -256,16 +268,21 @@ def lever_fidelity(path: str, gaits, pairs: list[str], seconds: float, backend: 
     morph, doc, g = gaits
     ref_cfg = settings.override(settings.load(saved=doc.get("settings")), {"episode.seconds": seconds})
     ref = fidelity.evaluate(morph, ref_cfg, g, backend)
+    spread = fidelity.own_spread(ref, fidelity.evaluate(morph, ref_cfg, fidelity.jittered(g), backend))
     new = fidelity.evaluate(morph, settings.override(ref_cfg, pairs), g, backend)
     doc = {"genomes": path, "configuration": morph.name, "seconds": seconds, "backend": backend}
-    doc |= {"reference": ref, "lever": new, **fidelity.compare(ref, new)}
+    doc |= {"reference": ref, "lever": new, **fidelity.compare(ref, new, spread)}
     ref_f, ref_s = float(np.median(ref["fitness"])), 100 * float(np.median(ref["speed"]))
     print(
         f"fidelity of {' '.join(pairs)} on {len(ref['fitness'])} {morph.name} gaits ({seconds:g} s, {backend}): "
         f"median fitness {ref_f:.1f} -> {doc['median_fitness']:.1f} (per-genome change "
         f"{100 * doc['median_rel_fitness_change']:.1f}%), speed {ref_s:.2f} -> {doc['median_speed_cm_s']:.2f} cm/s "
         f"({100 * doc['median_rel_speed_change']:.1f}%), valid {doc['valid']}/{len(ref['valid'])}: "
-        + ("keeps the gaits" if doc["keeps"] else f"moves them by more than {100 * fidelity.RULE:g}%: not a default"),
+        + {
+            True: "keeps the gaits",
+            False: f"moves them by more than {100 * fidelity.RULE:g}% or makes a gait invalid: not a default",
+            None: f"chaotic (own spread {100 * spread['fitness']:.1f}% / {100 * spread['speed']:.1f}%): validity kept",
+        }[doc["keeps"]],
         flush=True,
     )
     return doc

@@ -1,6 +1,9 @@
 """Does a setting keep the simulated gaits? A fixed set of genomes is evaluated under reference
 settings and under changed ones; the per-genome relative change of fitness (eq. 7) and of speed
-decides (a setting that moves either median by more than ``RULE`` is not a default).
+decides (a setting that moves either median by more than ``RULE`` is not a default). A set whose own
+spread exceeds the rule (the same genomes with every initial CPG state moved by ``JITTER``, a change far
+below anything physical, on the reference) is chaotic: the size of its change says nothing of the
+setting, so it is reported with that spread and judged on validity alone.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from . import episode, genome, mjcf, morphology, runner
 from .errors import MtranError, read_json
 
 RULE = 0.05  # a speed setting may move fitness or speed by at most 5% (the rule for a default)
+JITTER = 1e-6  # relative change of the initial CPG states that measures a gait set's own spread
 
 
 def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.Morphology, dict, genome.Genome]:
@@ -59,19 +63,35 @@ def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend:
     }
 
 
-def compare(ref: dict, new: dict) -> dict:
+def jittered(genomes: genome.Genome, eps: float = JITTER) -> genome.Genome:
+    """The same genomes with every initial CPG state scaled by 1 + ``eps``."""
+    return genome.Genome(genomes.weights, genomes.init * jnp.float32(1 + eps))
+
+
+def own_spread(ref: dict, jitter: dict) -> dict:
+    """A gait set's own spread: the median per-genome change of fitness and speed between its
+    evaluation (``ref``) and that of its ``jittered`` genomes under the same settings and backend;
+    ``chaotic``: either exceeds RULE."""
+    c = compare(ref, jitter)
+    df, ds = c["median_rel_fitness_change"], c["median_rel_speed_change"]
+    return {"fitness": df, "speed": ds, "chaotic": bool(df > RULE or ds > RULE)}
+
+
+def compare(ref: dict, new: dict, spread: dict | None = None) -> dict:
     """Medians of ``new`` and of the per-genome relative change against ``ref``; ``keeps``: within RULE
-    and no genome that was valid made invalid."""
+    and no genome that was valid made invalid. Where the set's own ``spread`` says it is chaotic, only
+    validity is judged: ``keeps`` is False if a valid genome was made invalid, else None."""
     f, f0 = np.array(new["fitness"]), np.array(ref["fitness"])
     s, s0 = np.array(new["speed"]), np.array(ref["speed"])
     df = float(np.median(np.abs(f - f0) / np.abs(f0)))
     ds = float(np.median(np.abs(s - s0) / np.abs(s0)))
     lost = int(np.sum(np.array(ref["valid"]) & ~np.array(new["valid"])))
+    chaotic = bool(spread and spread["chaotic"])
     return {
         "median_fitness": float(np.median(f)),
         "median_speed_cm_s": float(100 * np.median(s)),
         "median_rel_fitness_change": df,
         "median_rel_speed_change": ds,
         "valid": int(np.sum(new["valid"])),
-        "keeps": bool(df <= RULE and ds <= RULE and lost == 0),
-    }
+        "keeps": (None if lost == 0 else False) if chaotic else bool(df <= RULE and ds <= RULE and lost == 0),
+    } | ({"own_spread": spread} if spread else {})

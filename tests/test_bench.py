@@ -3,6 +3,7 @@ import math
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these out
@@ -114,6 +115,27 @@ def test_same_metrics_ignores_wall_time_and_sees_any_other_difference(tmp_path):
     assert doc == {"generations": [1, 1, 1], "equal to the first": [True, False]}
 
 
+def test_the_fidelity_rule_judges_a_chaotic_set_on_validity_alone():
+    from mtran_jax import bench, fidelity
+
+    ref = {"fitness": [100.0, 200.0, 300.0], "speed": [0.1, 0.2, 0.3], "valid": [True, True, True]}
+    moved = {"fitness": [110.0, 220.0, 330.0], "speed": [0.1, 0.2, 0.3], "valid": [True, True, True]}
+    calm, wild = fidelity.own_spread(ref, ref), fidelity.own_spread(ref, moved)
+    assert calm == {"fitness": 0.0, "speed": 0.0, "chaotic": False}
+    assert wild["chaotic"] and abs(wild["fitness"] - 0.1) < 1e-12 and wild["speed"] == 0.0
+    assert fidelity.compare(ref, moved)["keeps"] is False and fidelity.compare(ref, moved, calm)["keeps"] is False
+    assert (
+        fidelity.compare(ref, moved, wild)["keeps"] is None and fidelity.compare(ref, moved, wild)["own_spread"] == wild
+    )
+    lost = moved | {"valid": [True, False, True]}
+    assert fidelity.compare(ref, lost, wild)["keeps"] is False  # chaos excuses the size of a change, not a failure
+    assert fidelity.compare(ref, ref, calm)["keeps"] is True
+    g = fidelity.jittered(fidelity.genome.Genome(np.zeros((1, 2, 2), np.int8), np.full((1, 2, 4), 2.0, np.float32)))
+    assert np.allclose(g.init, 2.0 * (1 + fidelity.JITTER), rtol=1e-7, atol=0) and not np.any(g.init == 2.0)
+    assert bench.verdict([{"keeps": True}, {"keeps": None}]) is True
+    assert bench.verdict([{"keeps": True}, {"keeps": False}]) is False and bench.verdict([{"keeps": None}]) is None
+
+
 def test_a_lever_prints_its_fidelity_on_fixed_evolved_gaits(tmp_path, capsys):
     import pytest
 
@@ -125,6 +147,7 @@ def test_a_lever_prints_its_fidelity_on_fixed_evolved_gaits(tmp_path, capsys):
     common += ["--fidelity", str(best), "--fidelity-seconds", "1.5"]
     same = throughput.main([*common, "--set", "physics.timestep=0.005"])["fidelity"]  # the default value
     assert same["keeps"] and same["gaits"][0]["median_rel_fitness_change"] == 0.0 and same["gaits"][0]["valid"] == 1
+    assert not same["gaits"][0]["own_spread"]["chaotic"]  # the thread's gait is no chaotic one
     euler = throughput.main([*common, "--set", "physics.integrator=euler", "--out", str(tmp_path / "e.json")])
     (f,) = json.loads((tmp_path / "e.json").read_text())["fidelity"]["gaits"]
     assert f == json.loads(json.dumps(euler["fidelity"]["gaits"][0])) and f["configuration"] == "thread"
