@@ -18,7 +18,7 @@ import jax
 
 import mtran_jax  # noqa: F401
 from mtran_jax import bench, episode, genome, mjcf, morphology, settings
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, at_least, script
 from mtran_jax.errors import MtranError, read_json
 
 
@@ -91,8 +91,8 @@ def merge(paths: list[Path]) -> tuple[list[dict], list[str]]:
 
 def main(argv=None):
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--modules", nargs="+", type=int, default=[2, 4, 8, 12, 18])
-    ap.add_argument("--pops", nargs="+", type=int, default=[40])
+    ap.add_argument("--modules", nargs="+", type=at_least(1), default=[2, 4, 8, 12, 18])
+    ap.add_argument("--pops", nargs="+", type=at_least(1), default=[40])
     ap.add_argument("--backends", nargs="+", default=["cpu"], choices=["cpu", "mjx"])
     ap.add_argument("--seconds", type=float, default=1.5)
     ap.add_argument("--out", type=Path, default=Path("runs/cost_model"))

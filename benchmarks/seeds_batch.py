@@ -19,7 +19,7 @@ import numpy as np
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import evolve
 from mtran_jax.bench import host_info, run_settings
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, at_least, script
 
 
 def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
@@ -32,7 +32,7 @@ def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
 def main(argv=None) -> dict:
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="four_legged")
-    ap.add_argument("--seeds", type=int, default=10, help="number of runs in the batch")
+    ap.add_argument("--seeds", type=at_least(1), default=10, help="number of runs in the batch")
     ap.add_argument("--population", type=int, default=150)
     ap.add_argument("--generations", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=15.0, help="episode length")

@@ -20,7 +20,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, fidelity, settings
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, at_least, script
 
 
 def replay(morph, cfg, g, backend: str) -> dict:
@@ -36,7 +36,7 @@ def main(argv=None) -> dict:
     ap.add_argument(
         "--backends", nargs="+", choices=backends.NAMES, default=["cpu", "mjx"], help="the first: reference"
     )
-    ap.add_argument("--top", type=int, default=None, help="the first N genomes of a genomes.json")
+    ap.add_argument("--top", type=at_least(1), default=None, help="the first N genomes of a genomes.json")
     ap.add_argument("--settings", default=None, help="the settings file or preset the genomes evolved under")
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--out", type=Path, default=Path("runs/backend_replay"))

@@ -21,7 +21,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import fidelity, morphology, runner, runs, settings
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, at_least, script
 from mtran_jax.genome import Genome
 
 VARIANTS = {
@@ -55,7 +55,7 @@ def main(argv=None):
     src = ap.add_mutually_exclusive_group(required=True)
     src.add_argument("--run", type=Path)
     src.add_argument("--genomes", type=Path, help="JSON written by a previous call (genomes + configuration)")
-    ap.add_argument("--top", type=int, default=8)
+    ap.add_argument("--top", type=at_least(1), default=8)
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--study", choices=list(VARIANTS), nargs="+", default=list(VARIANTS))
     ap.add_argument("--out", type=Path, default=Path("runs/physics_study"))

@@ -19,7 +19,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, at_least, script
 from mtran_jax.errors import MtranError
 
 
@@ -91,7 +91,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--best", nargs="+", type=Path, required=True, help="best.json files (fig8_tables writes them)")
     ap.add_argument("--settings", default=None, help="the settings file or preset the genomes evolved under")
     ap.add_argument("--seconds", type=float, default=15.0)
-    ap.add_argument("--frames", type=int, default=6)
+    ap.add_argument("--frames", type=at_least(1), default=6)
     ap.add_argument("--out", type=Path, default=Path("runs/snapshots"))
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)

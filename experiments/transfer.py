@@ -25,7 +25,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, episode, fidelity, genome, mjcf, morphology, runner, settings, worlds
-from mtran_jax.cli import Parser, parse_seeds, script
+from mtran_jax.cli import Parser, at_least, parse_seeds, script
 
 FRESH_KEY = 2**31 - 7  # the fresh worlds' key: no run's optimizer key folds into it
 
@@ -157,7 +157,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--backend", default="auto", choices=backends.CHOICES, help="the backend runs evolve on")
     ap.add_argument("--eval-backends", nargs="+", default=["cpu", "mjx", "warp"], choices=backends.NAMES)
-    ap.add_argument("--worlds", type=int, default=32, help="fresh perturbed worlds per gait")
+    ap.add_argument("--worlds", type=at_least(1), default=32, help="fresh perturbed worlds per gait")
     ap.add_argument("--best", nargs="*", type=Path, default=[], help="best.json gaits to judge as well")
     ap.add_argument("--best-backend", choices=backends.NAMES, help="the backend the --best gaits evolved on")
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset")

@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 
 from . import _env, backends, cpu_backend, episode, fidelity, genome, mjcf, morphology, runner, settings
-from .cli import Parser
+from .cli import Parser, at_least
 
 # the default gaits a lever must keep: the committed evolved gaits of (a), the thread and the wheel, 8 each
 GAITS = [str(resources.files("mtran_jax").joinpath("gaits", f"{c}.json")) for c in ("four_legged", "thread", "wheel")]
@@ -141,16 +141,16 @@ def run_settings(population: int, generations: int, seconds: float):
 def _parser() -> Parser:
     ap = Parser(prog="mtran bench", description=__doc__.splitlines()[0])
     ap.add_argument("--configs", nargs="+", default=["four_legged"])
-    ap.add_argument("--pops", nargs="+", type=int, default=[150, 1500])
+    ap.add_argument("--pops", nargs="+", type=at_least(1), default=[150, 1500])
     ap.add_argument(
         "--cpu-pops",
         nargs="*",
-        type=int,
+        type=at_least(1),
         default=None,
         help="populations for the CPU backend (default: --pops; the option with no values: none)",
     )
     ap.add_argument("--seconds", type=float, default=1.5, help="episode length timed")
-    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--repeats", type=at_least(1), default=2)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument(
         "--backends", nargs="+", choices=["mjx", "warp"], default=["mjx"], help="GPU-family backends timed on --pops"
@@ -159,7 +159,11 @@ def _parser() -> Parser:
     ap.add_argument("--single-thread", action="store_true", help="also time the CPU backend on one thread")
     ap.add_argument("--cache-dir", default=None, help="JAX persistent compilation cache (time a 2nd run from it)")
     ap.add_argument(
-        "--devices", nargs="+", type=int, default=[0], help="local devices MJX shards over, one row each (0: all)"
+        "--devices",
+        nargs="+",
+        type=at_least(0),
+        default=[0],
+        help="local devices MJX shards over, one row each (0: all)",
     )
     ap.add_argument(
         "--fidelity",

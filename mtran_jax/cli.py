@@ -46,6 +46,21 @@ class Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}{hint}\n")
 
 
+def at_least(low: int):
+    """An argparse type: an integer of at least ``low`` (a bad value is the parser's one-line error)."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"must be at least {low}, got {value}")
+        return value
+
+    return parse
+
+
 def script(main) -> None:
     """Run a benchmark or experiment script's ``main()``: bad input (an MtranError) ends with one line on
     stderr naming it and exit 2, no traceback, as for ``mtran``."""
@@ -311,6 +326,8 @@ def cmd_evolve(args) -> int:
         runner.cpu_only()
     if not _determinism(args):  # not for warp (_env.compilation_cache)
         _env.compilation_cache()
+    if not (args.distributed or args.coordinator) and (args.num_processes, args.process_id) != (None, None):
+        raise MtranError("--num-processes and --process-id join a run of several processes: give --coordinator too")
     if args.distributed or distributed.requested(args.coordinator):
         distributed.initialize(args.coordinator, args.num_processes, args.process_id)
         args.quiet = args.quiet or not distributed.is_primary()
@@ -409,8 +426,8 @@ def _evolve_parser(p) -> None:
     g = p.add_argument_group("several processes / hosts (jax.distributed; or JAX_COORDINATOR_ADDRESS etc.)")
     g.add_argument("--distributed", action="store_true", help="join with JAX's cluster detection (Slurm, Open MPI)")
     g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0")
-    g.add_argument("--num-processes", type=int, metavar="N")
-    g.add_argument("--process-id", type=int, metavar="I")
+    g.add_argument("--num-processes", type=at_least(1), metavar="N")
+    g.add_argument("--process-id", type=at_least(0), metavar="I")
     _common(p)
     p.set_defaults(func=cmd_evolve)
 

@@ -36,6 +36,9 @@ BAD = [
     (["evolve", "two_module", "--backend", "vortex"], "invalid choice: 'vortex'"),
     (["bench", "--no-mjx", "--set", "physics.rot=centre"], "unknown setting 'physics.rot'"),
     (["bench", "--no-mjx", "--set", "physics.root=top"], "physics.root"),
+    (["bench", "--no-mjx", "--pops", "0"], "argument --pops: must be at least 1, got 0"),
+    (["bench", "--no-mjx", "--repeats", "two"], "argument --repeats: expected an integer, got 'two'"),
+    (["evolve", "two_module", "--num-processes", "2", "--process-id", "0"], "give --coordinator too"),
     (
         ["evolve", "two_module", "--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "5"],
         "process id 5 is not in 0..1",
@@ -58,6 +61,7 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
     (["benchmarks/same_metrics.py", "/nonexistent"], "give two run folders or more"),
     (["experiments/fig8_tables.py", "--confgs", "wheel"], "did you mean --configs"),  # an option with choices
     (["experiments/gait_analysis.py", "--best", "mtran_jax/gaits/four_legged.json"], "not a best.json"),
+    (["benchmarks/seeds_batch.py", "--seeds", "0"], "argument --seeds: must be at least 1, got 0"),
 ]
 
 
