@@ -261,15 +261,14 @@ def _intended_backend(args) -> str:
 
 
 def _resume(args, log):
-    from . import runner
+    from . import runfolder, runner
 
     cfg = None
     if args.set or args.settings or args.population or args.seed is not None or args.paper or args.seconds:
-        try:  # the run's own settings, with what the user changed on top (refused if it matters)
-            frozen = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
-        except (OSError, ValueError, KeyError):
-            raise MtranError(f"--resume {args.resume}: not a run folder (no readable config.json)") from None
-        cfg = _settings(args, frozen)
+        if why := runfolder.not_a_run(Path(args.resume)):
+            raise MtranError(f"--resume {args.resume}: {why}")
+        frozen = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
+        cfg = _settings(args, frozen)  # the run's own settings, with what the user changed on top
     return runner.evolve(
         resume=args.resume,
         cfg=cfg,

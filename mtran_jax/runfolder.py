@@ -36,13 +36,23 @@ def write(path: Path, text: str, generation: int | None = None) -> None:
         raise MtranError(f"{path}: cannot write ({e.strerror or e}){where}") from None
 
 
-def is_run(out: Path) -> bool:
-    """Whether ``out`` holds a run's config.json (the keys a run writes, as JSON)."""
+def not_a_run(out: Path) -> str | None:
+    """Why ``out`` holds no run's config.json (None: it holds one, with the keys a run writes)."""
     try:
         doc = json.loads((out / "config.json").read_text())
-    except (OSError, ValueError):
-        return False
-    return isinstance(doc, dict) and _CONFIG_KEYS <= set(doc)
+    except FileNotFoundError:
+        return "not a run folder (no config.json)"
+    except OSError as e:
+        return f"config.json: cannot read ({e.strerror or e})"
+    except ValueError as e:
+        return f"config.json is damaged (not JSON: {str(e).splitlines()[0]})"
+    missing = sorted(_CONFIG_KEYS - set(doc)) if isinstance(doc, dict) else sorted(_CONFIG_KEYS)
+    return f"config.json is not one a run wrote (no {', '.join(missing)})" if missing else None
+
+
+def is_run(out: Path) -> bool:
+    """Whether ``out`` holds a run's config.json (the keys a run writes, as JSON)."""
+    return not_a_run(out) is None
 
 
 def _owned(out: Path) -> list[Path]:

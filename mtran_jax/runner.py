@@ -183,8 +183,8 @@ class Setup:
 def _resume_setup(resume, cfg, seeds, backend, optimizer, generations, held) -> Setup:
     """The run in ``resume``, with what the caller changed on top; anything that matters is refused."""
     out = Path(resume)
-    if not runfolder.is_run(out):
-        raise MtranError(f"--resume {out}: not a run folder (no config.json that a run wrote)")
+    if why := runfolder.not_a_run(out):
+        raise MtranError(f"--resume {out}: {why}")
     frozen = json.loads((out / "config.json").read_text())
     if distributed.is_primary():
         held.append(runfolder.Lock(out))

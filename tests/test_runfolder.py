@@ -74,6 +74,24 @@ def test_an_edited_config_json_is_refused_on_resume(tmp_path):
         runner.evolve(resume=out, generations=2, outputs=False)
 
 
+def test_a_damaged_config_json_is_named_on_resume_and_the_checkpoints_stay(tmp_path):
+    out = tmp_path / "r"
+    tiny_run(out)
+    kept = sorted(p.name for p in (out / "checkpoints").iterdir())
+    text = (out / "config.json").read_text()
+    (out / "config.json").write_text(text[:40])  # cut short, e.g. by a full disk outside the run
+    with pytest.raises(MtranError, match=r"--resume .*r: config.json is damaged \(not JSON: "):
+        runner.evolve(resume=out, generations=2, outputs=False)
+    (out / "config.json").write_text('{"configuration": "two_module"}')
+    with pytest.raises(
+        MtranError, match="config.json is not one a run wrote \\(no backend, optimizer, seeds, settings\\)"
+    ):
+        runner.evolve(resume=out, generations=2, outputs=False)
+    with pytest.raises(MtranError, match="not a run folder \\(no config.json\\)"):
+        runner.evolve(resume=tmp_path / "none", generations=2, outputs=False)
+    assert sorted(p.name for p in (out / "checkpoints").iterdir()) == kept
+
+
 def test_sigterm_stops_at_a_generation_boundary_with_a_checkpoint_and_a_resume_line(tmp_path):
     import signal
     import subprocess
