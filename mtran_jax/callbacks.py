@@ -1,6 +1,6 @@
 """The run folder and the process around a run, as callbacks of ``loop.train``: checkpoints,
-metrics.jsonl, the progress bar, warp's overflow warnings, the time limit (and the signals,
-``signals.Signals``)."""
+metrics.jsonl, the progress bar, warp's overflow warnings, generations with no valid individual, the
+time limit (and the signals, ``signals.Signals``)."""
 
 from __future__ import annotations
 
@@ -116,6 +116,25 @@ def overflow_line(n: int, gen: int, sizes) -> str:
         f"generation {gen}: warp dropped contacts or constraint rows in {n} individuals (their physics is wrong): "
         f"raise physics.contacts (now {sizes.contacts} per world) or physics.rows (now {sizes.rows} per world)"
     )
+
+
+class NoneValid(Callback):
+    """A run whose generation kept no individual valid, one line the first time for each run: its
+    physics settings may be unphysical (a motor too strong for the time step, say)."""
+
+    def __init__(self, seeds: list[int], log):
+        self.seeds, self.log, self.said = seeds, log, set()
+
+    def after(self, loop, metrics):
+        for r, rows in enumerate(loop.history):
+            if rows and rows[-1]["generation"] == loop.generation and rows[-1]["valid"] == 0 and r not in self.said:
+                self.said.add(r)
+                loop.warnings.append(
+                    f"seed {self.seeds[r]}, generation {loop.generation}: no individual stayed valid (its simulation "
+                    "went non-finite, or its COM rose above the height limit or its root passed the speed limit): "
+                    "the physics settings may be unphysical"
+                )
+                self.log(f"warning: {loop.warnings[-1]}")
 
 
 class TimeLimit(Callback):

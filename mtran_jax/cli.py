@@ -348,8 +348,17 @@ def cmd_evolve(args) -> int:
         where = f": resume with mtran evolve --resume {res.out}" if res.out is not None else ""
         print(f"mtran evolve: stopped by a signal at generation {res.interrupted_at}{where}", file=sys.stderr)
         return 130
-    for b in res.best if distributed.is_primary() else []:
+    best = res.best if distributed.is_primary() else []
+    for b in best:
         print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))
+    from .fitness import WORST
+
+    failed = [str(b["seed"]) for b in best if b["fitness"] <= WORST]
+    if failed:  # the run is kept (resumable, its report written); the exit code says it found nothing
+        where = f"; the run is kept in {res.out}" if res.out is not None else ""
+        print(f"mtran evolve: error: no valid gait found for seed {', '.join(failed)} (every individual failed: "
+              f"non-finite physics or past the limits; see the warnings){where}", file=sys.stderr)  # fmt: skip
+        return 1
     return 0
 
 

@@ -77,7 +77,7 @@ class CpuBackend:
         self.pool = rollout.Rollout(nthread=self.nthread)
         d, self.state0 = start_state(mjm)
         self.com0 = d.sensordata[ep.com_adr : ep.com_adr + 3].copy()
-        t = mujoco.mj_stateSize(mjm, mujoco.mjtState.mjSTATE_TIME)
+        t = mujoco.mj_stateSize(mjm, mujoco.mjtState.mjSTATE_TIME)  # 1: the full physics state starts with the time
         self.qpos_sl = slice(t, t + mjm.nq)
         self.qvel_sl = slice(t + mjm.nq, t + mjm.nq + mjm.nv)
         self.cpu = jax.devices("cpu")[0]
@@ -165,6 +165,7 @@ class CpuBackend:
             for k in range(ep.n_sub):  # the loss, step by step in the order simulate.run adds it
                 omega = state[:, dadr] if k == 0 else out_state[:, k - 1, dadr]
                 loss += E.power(ep, out_sens[:, k], omega, np)
+            valid &= E.clock_kept(ep, state[:, 0], out_state[:, -1, 0])  # the state starts with the time
             state = out_state[:, -1].copy()
             com = out_sens[:, -1, ep.com_adr : ep.com_adr + 3]
             valid &= E.within_bounds(ep, state[:, self.qpos_sl], state[:, self.qvel_sl], com, np)

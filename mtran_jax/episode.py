@@ -10,8 +10,9 @@ single-episode simulation follow these rules, so they simulate the same episode:
   ``actuatorfrc`` sensors (the motor law is written once, in the MJCF), the velocity that of the
   step's start (``power``);
 - validity (``control``, ``check``): finite CPG and body state, COM under the height limit, root
-  under the speed limit; an individual that fails once stays invalid, idles at the start state and
-  scores ``fitness.WORST``;
+  under the speed limit, and on MuJoCo C no reset (``clock_kept``: MuJoCo C resets a simulation whose
+  accelerations go non-finite instead of letting them spread); an individual that fails once stays
+  invalid, idles at the start state and scores ``fitness.WORST``;
 - metrics (``finish``): eq. (7) over the COM path and the CPG output's zero crossings.
 """
 
@@ -142,6 +143,13 @@ def within_bounds(ep: Episode, qpos, qvel, com, xp=jnp):
     """Finite, COM below the height limit, root slower than the speed limit (over the last axis)."""
     finite = xp.isfinite(qpos).all(-1) & xp.isfinite(qvel).all(-1) & xp.isfinite(com).all(-1)
     return finite & (com[..., 2] < ep.height_limit) & (xp.linalg.norm(qvel[..., 0:3], axis=-1) < ep.speed_limit)
+
+
+def clock_kept(ep: Episode, before, after, xp=np):
+    """Whether MuJoCo C's clock moved on by one control step (``n_sub`` physics steps) from ``before``
+    to ``after``: its check of the accelerations (``mj_checkAcc``) resets a simulation that went
+    non-finite, clock included, and goes on from there, so a reset body would otherwise pass as valid."""
+    return xp.abs(after - before - ep.n_sub * ep.timestep) < 0.5 * ep.timestep
 
 
 def check(ep: Episode, carry: Carry, loss, qpos, qvel, com, prev_xy):

@@ -339,7 +339,7 @@ def evolve(
         if setup.out is not None:
             cbs, loop = _folder_callbacks(setup, loop, resume is not None, log)
         loop = _continue(setup, loop, generations, resume is not None)
-        cbs += [callbacks.Overflow(getattr(sim, "sizes", None), log)] + (
+        cbs += [callbacks.Overflow(getattr(sim, "sizes", None), log), callbacks.NoneValid(setup.seeds, log)] + (
             [callbacks.Progress(S.typed(cfg).ga.generations)] if progress else []
         )
         cbs += [callbacks.TimeLimit(time_limit, started, loop.generation)] if time_limit is not None else []

@@ -135,9 +135,10 @@ def run(
         rec.rec["output"][t] = out
         target = None if playback is None else playback[min(t, len(playback) - 1)]
         ctrl = (lambda o=out: o) if target is None else (lambda x=target: law(x, d.qpos[ep.qadr], d.qvel[ep.dadr]))
+        before = d.time
         loss = _substeps(mjm, d, ep, ctrl, push, loss)
         c = d.sensordata[ep.com_adr : ep.com_adr + 3].copy()
-        valid = valid and bool(E.within_bounds(ep, d.qpos, d.qvel, c, np))
+        valid = valid and bool(E.clock_kept(ep, before, d.time)) and bool(E.within_bounds(ep, d.qpos, d.qvel, c, np))
         rec.store(t, mjm, d, ep, c, valid)
         if not valid:  # a failed individual idles at the start state
             mujoco.mj_setState(mjm, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)

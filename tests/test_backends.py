@@ -57,6 +57,24 @@ def test_a_non_finite_controller_idles_the_individual_in_the_simulation_too(two_
     np.testing.assert_array_equal(traj.com[-1], traj.com[2])  # every control step restarts from the start state
 
 
+def test_a_simulation_mujoco_c_resets_is_a_failure_on_the_cpu_backend_and_in_the_simulation(two_module):
+    """A motor far too strong for the time step: MuJoCo C finds non-finite accelerations, resets the
+    data (clock included) and goes on from the start; the reset body must not pass as a valid gait."""
+    morph, _, _, cfg = two_module
+    cfg = settings.override(cfg, {"motor.stall_torque": 1e9, "episode.seconds": 0.3})
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    ep = episode.make_episode(mjm, morph, cfg)
+    pop = genome.population(jax.random.PRNGKey(0), 2, morph.num, cfg)
+    cpu = backends.make("cpu", mjm, ep)
+    m = cpu.evaluate(pop)
+    cpu.close()
+    one, _ = simulate.run(mjm, ep, jax.tree.map(lambda x: x[0], pop))
+    assert not np.any(m.valid) and np.all(m.fitness == -1.0e6) and not bool(one.valid)
+    dt = ep.n_sub * ep.timestep
+    assert episode.clock_kept(ep, 0.3, 0.3 + dt) and not episode.clock_kept(ep, 0.3, 0.3 + dt - ep.timestep)
+    assert not episode.clock_kept(ep, 0.3, ep.timestep)  # reset to 0, then one step
+
+
 @pytest.fixture(scope="module")
 def tiny_warp(two_module):
     """The suite's shared MJX shape (two_module, 1 s, 8 genomes of key 0), here on the warp impl (CPU)."""

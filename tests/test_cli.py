@@ -257,6 +257,20 @@ def test_compare_puts_a_seeds_batch_in_one_plot_and_table(tmp_path):
     assert rc == 2 and "not a run folder" in err and len(err.strip().splitlines()) == 1
 
 
+def test_a_run_that_keeps_no_individual_valid_warns_and_exits_1_with_its_folder_kept(tmp_path):
+    out = tmp_path / "r"
+    rc, stdout, err = mtran("evolve", "two_module", "--backend", "cpu", "--population", "4", "--generations", "2",
+                            "--seconds", "0.3", "--set", "motor.stall_torque=1e9", "--no-video", "--quiet",
+                            "--out", str(out))  # fmt: skip
+    assert rc == 1 and "Traceback" not in err
+    assert err.count("warning: seed 0, generation 1: no individual stayed valid") == 1  # once, not per generation
+    assert err.strip().splitlines()[-1] == (
+        "mtran evolve: error: no valid gait found for seed 0 (every individual failed: non-finite physics or past "
+        f"the limits; see the warnings); the run is kept in {out}"
+    )
+    assert (out / "config.json").exists() and (out / "best.json").exists() and '"best_fitness": -1000000.0' in stdout
+
+
 def test_resuming_past_a_damaged_checkpoint_is_quiet(tmp_path):
     """One bit flipped in the newest checkpoint's data: one warning line, no third-party traceback."""
     run = ["--population", "6", "--seconds", "0.3", "--backend", "cpu", "--quiet", "--no-video"]
