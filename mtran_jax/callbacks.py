@@ -89,9 +89,10 @@ class Progress(Callback):
             self.done0, self.t0 = gen - 1, time.time()
         eta = (time.time() - self.t0) / max(gen - self.done0, 1) * (self.total - gen)
         best = max(h[-1]["best"] for h in loop.history if h)
-        mean = float(np.mean([h[-1]["mean"] for h in loop.history if h]))
+        means = [h[-1]["mean"] for h in loop.history if h and h[-1]["valid"] > 0]  # a mean over valid ones
+        mean = f"{float(np.mean(means)):9.2f}" if means else "     none"
         bar = "#" * int(20 * gen / self.total)
-        sys.stderr.write(f"\r[{bar:<20}] gen {gen}/{self.total}  best {best:9.2f}  mean {mean:9.2f}  ETA {eta:5.0f}s ")
+        sys.stderr.write(f"\r[{bar:<20}] gen {gen}/{self.total}  best {best:9.2f}  mean {mean}  ETA {eta:5.0f}s ")
         sys.stderr.flush()
 
     def stopping(self, loop):
