@@ -198,7 +198,10 @@ def _load_genome(path: str, num: int):
         raise MtranError(f"--genome {e}") from None
     if not isinstance(data, dict):
         raise MtranError(f"--genome {path}: expected a best.json or a genome object")
-    return genome.from_json(data.get("genome", data), num)
+    try:
+        return genome.from_json(data.get("genome", data), num)
+    except MtranError as e:  # name the file: "--genome F: weights must be -1, 0 or 1"
+        raise MtranError(f"--genome {path}: {str(e).removeprefix('genome: ')}") from None
 
 
 def cmd_simulate(args) -> int:

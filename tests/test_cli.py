@@ -16,6 +16,8 @@ def mtran(*args):
     return p.returncode, p.stdout, p.stderr
 
 
+THREAD_BEST = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "mtran_jax", "gaits",
+                           "thread_calibrated_best.json")  # fmt: skip
 BAD = [
     (["validate", "no_such_thing"], "no such file and no preset"),
     (["evolve", "two_module", "--popultion", "5"], "did you mean --population"),
@@ -26,6 +28,10 @@ BAD = [
     (["evolve", "two_module", "--out", "/proc/forbidden"], "not writable"),
     (["evolve", "--resume", "/nonexistent/run"], "not a run folder"),
     (["simulate", "two_module", "--genome", "/no.json", "--out", "/nonexistent/s"], "--genome /no.json: cannot"),
+    (
+        ["simulate", "four_legged", "--genome", THREAD_BEST, "--out", "/nonexistent/s"],
+        f"--genome {THREAD_BEST}: shapes",
+    ),
     (["evolve", "two_module", "--seeds", "a-b"], "--seeds"),
     (["evolve", "two_module", "--time-limit", "-5"], "--time-limit"),
     (["evolve", "two_module", "--time-limit", "inf"], "--time-limit"),
