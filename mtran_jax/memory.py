@@ -31,6 +31,12 @@ def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
     n = pop * runs
     need, have = n * host_bytes_per_individual(num, cfg), physical_bytes()
     if have is not None and need > 0.8 * have:
+        one = host_bytes_per_individual(num, cfg)
+        if one > 0.8 * have:  # not the population: one episode alone is too long to hold
+            raise MtranError(
+                f"setting episode.seconds: one episode of {cfg['episode']['seconds']:g} s needs about "
+                f"{one / 2**30:,.1f} GiB of memory, this machine has {have / 2**30:,.1f} GiB: lower episode.seconds"
+            )
         raise MtranError(
             f"setting {key}: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
             f"this machine has {have / 2**30:,.1f} GiB: lower {key} (or the number of seeds)"

@@ -150,8 +150,14 @@ def from_file(path: str | Path, base: Settings | None = None) -> Settings:
         data = {k: v for k, v in data.items() if not k.startswith("_")}
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
         raise MtranError(f"settings file {path}: expected {{namespace: {{key: value}}}}")
+    tree = base or defaults()
+    unknown = sorted(set(data) - set(defaults()))
+    if unknown:  # an empty namespace of a misspelt name would otherwise pass unseen
+        raise MtranError(
+            f"settings file {path}: unknown namespace {unknown[0]!r} (known: {', '.join(sorted(defaults()))})"
+        )
     flat = {f"{ns}.{k}": v for ns, d in data.items() for k, v in d.items()}
-    return override(base or defaults(), flat)
+    return override(tree, flat)
 
 
 def load(path: str | Path | None = None, saved: Settings | None = None) -> Settings:

@@ -147,6 +147,10 @@ def test_a_population_beyond_the_hosts_memory_is_refused_before_anything_is_made
     with pytest.raises(MtranError, match=r"need about [\d,.]+ GiB of memory, this machine has"):
         runner.evolve("two_module", tmp_path / "r", cfg, backend="cpu")
     assert not (tmp_path / "r").exists()
+    long = settings.override(settings.defaults(), {"episode.seconds": 1e9})  # one episode's COM path alone
+    with pytest.raises(MtranError, match=r"setting episode.seconds: one episode of 1e\+09 s needs about"):
+        runner.evolve("two_module", tmp_path / "r", long, backend="cpu")
+    assert not (tmp_path / "r").exists()
     big = settings.override(settings.defaults(), {"ga.population": 16384})
     memory.check(18, big, 1)  # the batches the GPU sweeps use fit easily (about 20 KiB each on the host)
 

@@ -239,3 +239,6 @@ def test_structures_and_settings_presets_share_one_registry(tmp_path):
     assert settings.from_file(str(tmp_path / "mine.json"))["cpg"]["k"] == 7.0  # else a path
     with pytest.raises(MtranError, match="no such file and no settings preset of that name .*soft_motor"):
         settings.from_file("soft_motr")
+    (tmp_path / "typo.json").write_text('{"gaa": {}}')  # a misspelt, empty namespace is refused, not ignored
+    with pytest.raises(MtranError, match=r"typo.json: unknown namespace 'gaa' \(known: cpg, episode, es"):
+        settings.from_file(str(tmp_path / "typo.json"))
