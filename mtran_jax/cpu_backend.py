@@ -77,7 +77,7 @@ class CpuBackend:
         self.pool = rollout.Rollout(nthread=self.nthread)
         d, self.state0 = start_state(mjm)
         self.com0 = d.sensordata[ep.com_adr : ep.com_adr + 3].copy()
-        t = mujoco.mj_stateSize(mjm, mujoco.mjtState.mjSTATE_TIME)  # 1: the full physics state starts with the time
+        t = mujoco.mj_stateSize(mjm, mujoco.mjtState.mjSTATE_TIME)  # the full physics state starts with the time
         self.qpos_sl = slice(t, t + mjm.nq)
         self.qvel_sl = slice(t + mjm.nq, t + mjm.nq + mjm.nv)
         self.cpu = jax.devices("cpu")[0]
