@@ -29,9 +29,9 @@ def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
     and the memory in the message)."""
     key, pop = population(cfg, optimizer)
     n = pop * runs
-    need, have = n * host_bytes_per_individual(num, cfg), physical_bytes()
+    one, have = host_bytes_per_individual(num, cfg), physical_bytes()
+    need = n * one
     if have is not None and need > 0.8 * have:
-        one = host_bytes_per_individual(num, cfg)
         if one > 0.8 * have:  # not the population: one episode alone is too long to hold
             raise MtranError(
                 f"setting episode.seconds: one episode of {cfg['episode']['seconds']:g} s needs about "
