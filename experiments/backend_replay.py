@@ -23,8 +23,7 @@ from mtran_jax import backends, fidelity, settings
 from mtran_jax.cli import Parser, at_least, script
 
 
-def replay(morph, cfg, g, backend: str) -> dict:
-    r = fidelity.evaluate(morph, cfg, g, backend)
+def summary(r: dict) -> dict:
     med = {"fitness": float(np.median(r["fitness"])), "speed_cm_s": 100 * float(np.median(r["speed"]))}
     med["frequency_hz"] = float(np.median(r["frequency"]))
     return med | {"valid": all(r["valid"]), "raw": r}
@@ -47,8 +46,9 @@ def main(argv=None) -> dict:
         morph, best, g = fidelity.load_genomes(path, args.top)
         base = settings.load(args.settings, saved=best.get("settings"))
         cfg = settings.override(base, {"episode.seconds": args.seconds})
-        runs = {b: replay(morph, cfg, g, b) for b in args.backends}
-        spread = fidelity.own_spread(runs[ref_name]["raw"], replay(morph, cfg, fidelity.jittered(g), ref_name)["raw"])
+        ref, jitter = fidelity.evaluate_sets(morph, cfg, [g, fidelity.jittered(g)], ref_name)
+        runs = {ref_name: summary(ref)} | {b: summary(fidelity.evaluate(morph, cfg, g, b)) for b in others}
+        spread = fidelity.own_spread(ref, jitter)
         row = {
             "configuration": morph.name,
             "best": str(path),

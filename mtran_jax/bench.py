@@ -271,8 +271,8 @@ def lever_fidelity(path: str, gaits, pairs: list[str], seconds: float, backend: 
     """The gaits of ``path`` (loaded: ``gaits``) under their own settings and under the lever ``pairs``."""
     morph, doc, g = gaits
     ref_cfg = settings.override(settings.load(saved=doc.get("settings")), {"episode.seconds": seconds})
-    ref = fidelity.evaluate(morph, ref_cfg, g, backend)
-    spread = fidelity.own_spread(ref, fidelity.evaluate(morph, ref_cfg, fidelity.jittered(g), backend))
+    ref, jitter = fidelity.evaluate_sets(morph, ref_cfg, [g, fidelity.jittered(g)], backend)
+    spread = fidelity.own_spread(ref, jitter)
     new = fidelity.evaluate(morph, settings.override(ref_cfg, pairs), g, backend)
     doc = {"genomes": path, "configuration": morph.name, "seconds": seconds, "backend": backend}
     doc |= {"reference": ref, "lever": new, **fidelity.compare(ref, new, spread)}

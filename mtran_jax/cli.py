@@ -13,7 +13,7 @@ from pathlib import Path
 
 from . import _env
 from .errors import MtranError, read_json
-from .settings import CHOICES
+from .settings import CHOICES, presets
 
 DEFAULT_JOB = {"config": "four_legged", "ga.population": 40, "ga.generations": 50}
 PAPER = {"ga.population": 150, "ga.generations": 150, "episode.seconds": 15.0}
@@ -404,7 +404,9 @@ def _common(p, settings=True):
     if settings:
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a setting, e.g. cpg.k=8")
         p.add_argument(
-            "--settings", metavar="FILE", help="a JSON settings file (namespaced keys) or a shipped preset: calibrated"
+            "--settings",
+            metavar="FILE",
+            help="a JSON settings file (namespaced keys) or a shipped preset: " + ", ".join(presets()),
         )
         p.add_argument("--terrain", choices=CHOICES["physics.terrain"])
 

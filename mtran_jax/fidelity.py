@@ -49,18 +49,21 @@ def load_best(path: str | Path) -> tuple[morphology.Morphology, dict, genome.Gen
 
 def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend: str = "cpu") -> dict:
     """Fitness, speed (m/s), CPG frequency (Hz) and validity of each genome under ``cfg`` on ``backend``."""
+    return evaluate_sets(morph, cfg, [genomes], backend)[0]
+
+
+def evaluate_sets(morph: morphology.Morphology, cfg, sets: list[genome.Genome], backend: str = "cpu") -> list[dict]:
+    """``evaluate`` of each genome set in turn on one build of ``backend`` (sets of one shape: one compile)."""
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     sim = runner.make_backend(
         backend, mjm, episode.make_episode(mjm, morph, cfg), sizes=runner.pool_sizes(backend, mjm, cfg)
     )
-    m = jax.device_get(sim.evaluate(genomes))
-    sim.close()
-    return {
-        "fitness": np.asarray(m.fitness).tolist(),
-        "speed": np.asarray(m.speed).tolist(),
-        "frequency": np.asarray(m.frequency).tolist(),
-        "valid": np.asarray(m.valid).tolist(),
-    }
+    try:
+        out = [jax.device_get(sim.evaluate(g)) for g in sets]
+    finally:
+        sim.close()
+    keys = ("fitness", "speed", "frequency", "valid")
+    return [{k: np.asarray(getattr(m, k)).tolist() for k in keys} for m in out]
 
 
 def jittered(genomes: genome.Genome, eps: float = JITTER) -> genome.Genome:

@@ -3,6 +3,7 @@ import math
 import os
 from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 
@@ -134,6 +135,16 @@ def test_the_fidelity_rule_judges_a_chaotic_set_on_validity_alone():
     assert np.allclose(g.init, 2.0 * (1 + fidelity.JITTER), rtol=1e-7, atol=0) and not np.any(g.init == 2.0)
     assert bench.verdict([{"keeps": True}, {"keeps": None}]) is True
     assert bench.verdict([{"keeps": True}, {"keeps": False}]) is False and bench.verdict([{"keeps": None}]) is None
+
+
+def test_gait_sets_on_one_backend_build_score_as_on_their_own(two_module):
+    from mtran_jax import fidelity, genome
+
+    morph, _, _, cfg = two_module
+    g = genome.population(jax.random.PRNGKey(3), 3, morph.num, cfg)
+    both = fidelity.evaluate_sets(morph, cfg, [g, fidelity.jittered(g)], "cpu")
+    assert both == [fidelity.evaluate(morph, cfg, g), fidelity.evaluate(morph, cfg, fidelity.jittered(g))]
+    assert both[0]["fitness"] != both[1]["fitness"]  # the jitter moves the float64 physics
 
 
 def test_a_lever_prints_its_fidelity_on_fixed_evolved_gaits(tmp_path, capsys):
