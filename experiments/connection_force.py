@@ -27,7 +27,9 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path("runs/wheel_force"))
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--terrains", nargs="+", default=["normal", "slope_up", "slope_down"])
-    ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
+    ap.add_argument(
+        "--settings", default=None, help="a settings file or shipped preset (" + ", ".join(settings.presets()) + ")"
+    )
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     morph, best, g = fidelity.load_best(args.best)

@@ -65,7 +65,9 @@ def main(argv=None):
     ap.add_argument("--generations", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=8.0)
     ap.add_argument("--backend", default="auto")
-    ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
+    ap.add_argument(
+        "--settings", default=None, help="a settings file or shipped preset (" + ", ".join(settings.presets()) + ")"
+    )
     args = ap.parse_args(argv)
     if args.backend == "cpu":
         runner.cpu_only()

@@ -67,7 +67,9 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--set", action="append", default=[])
-    ap.add_argument("--settings", default=None, help="a settings file or shipped preset (calibrated)")
+    ap.add_argument(
+        "--settings", default=None, help="a settings file or shipped preset (" + ", ".join(settings.presets()) + ")"
+    )
     ap.add_argument("--fresh", action="store_true", help="replace runs already in --out instead of continuing them")
     ap.add_argument("--time-limit", type=float, default=None, metavar="SECONDS", help="wall time of this call")
     args = ap.parse_args(argv)
