@@ -22,7 +22,7 @@ BAD = [
     (["validate", "no_such_thing"], "no such file and no preset"),
     (["evolve", "two_module", "--popultion", "5"], "did you mean --population"),
     (["evolve", "two_module", "--width", "5"], "--width is an option of mtran show, not of mtran evolve"),
-    (["evolve", "two_module", "--set", "ga.sratee=0.3"], "unknown setting 'ga.sratee'"),
+    (["evolve", "two_module", "--set", "ga.sratee=0.3"], "unknown setting 'ga.sratee' (did you mean ga.s_rate"),
     (["evolve", "two_module", "--set", "ga.s_rate=-0.5"], "ga.s_rate: must be in (0, 1)"),
     (["evolve", "two_module", "--population", "2"], "ga.population: must be at least 4"),
     (["evolve", "two_module", "--out", "/proc/forbidden"], "not writable"),
