@@ -15,7 +15,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, script, settings_help
 
 MAGNET_N = 83.0  # Table III connecting force
 
@@ -27,9 +27,7 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=Path("runs/wheel_force"))
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--terrains", nargs="+", default=["normal", "slope_up", "slope_down"])
-    ap.add_argument(
-        "--settings", default=None, help="a settings file or shipped preset (" + ", ".join(settings.presets()) + ")"
-    )
+    ap.add_argument("--settings", default=None, help=settings_help())
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     morph, best, g = fidelity.load_best(args.best)

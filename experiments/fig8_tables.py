@@ -24,7 +24,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import evolve, genome, runner, settings
-from mtran_jax.cli import Parser, parse_seeds, script
+from mtran_jax.cli import Parser, parse_seeds, script, settings_help
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),
@@ -67,9 +67,7 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--set", action="append", default=[])
-    ap.add_argument(
-        "--settings", default=None, help="a settings file or shipped preset (" + ", ".join(settings.presets()) + ")"
-    )
+    ap.add_argument("--settings", default=None, help=settings_help())
     ap.add_argument("--fresh", action="store_true", help="replace runs already in --out instead of continuing them")
     ap.add_argument("--time-limit", type=float, default=None, metavar="SECONDS", help="wall time of this call")
     args = ap.parse_args(argv)

@@ -13,7 +13,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import evolve, runner, settings
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, script, settings_help
 
 VARIANTS = {"global (free)": {}, "symmetric (§V-A)": {"ga.symmetric": True}, "local (§V-B)": {"ga.network": "local"}}
 
@@ -27,9 +27,7 @@ def main(argv=None):
     ap.add_argument("--generations", type=int, default=150)
     ap.add_argument("--seconds", type=float, default=15.0)
     ap.add_argument("--backend", default="auto")
-    ap.add_argument(
-        "--settings", default=None, help="a settings file or shipped preset (" + ", ".join(settings.presets()) + ")"
-    )
+    ap.add_argument("--settings", default=None, help=settings_help())
     args = ap.parse_args(argv)
     if args.backend == "cpu":
         runner.cpu_only()

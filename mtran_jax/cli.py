@@ -400,13 +400,17 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def settings_help() -> str:
+    return "a JSON settings file (namespaced keys) or a shipped preset: " + ", ".join(presets())
+
+
 def _common(p, settings=True):
     if settings:
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a setting, e.g. cpg.k=8")
         p.add_argument(
             "--settings",
             metavar="FILE",
-            help="a JSON settings file (namespaced keys) or a shipped preset: " + ", ".join(presets()),
+            help=settings_help(),
         )
         p.add_argument("--terrain", choices=CHOICES["physics.terrain"])
 
