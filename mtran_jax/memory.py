@@ -43,6 +43,16 @@ def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
         )
 
 
+def check_recording(n_ctrl: int, per_step: int, seconds: float) -> None:
+    """Refuse to record an episode whose ``per_step`` float64 samples per control step would not fit."""
+    need, have = 8 * per_step * (n_ctrl + 1), physical_bytes()
+    if have is not None and need > 0.8 * have:
+        raise MtranError(
+            f"setting episode.seconds: recording one episode of {seconds:g} s needs about {need / 2**30:,.1f} GiB "
+            f"of memory, this machine has {have / 2**30:,.1f} GiB: lower episode.seconds"
+        )
+
+
 def device_bytes() -> int | None:
     """The first local accelerator's memory for arrays (None on a CPU, whose arrays are host memory)."""
     import jax

@@ -14,7 +14,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-from . import analysis
+from . import analysis, memory
 from . import cpg as C
 from . import episode as E
 from .fitness import Metrics
@@ -61,6 +61,7 @@ class _Recording:
 
     def __init__(self, mjm: mujoco.MjModel, ep: E.Episode, com0: np.ndarray):
         T, num = ep.n_ctrl, ep.num
+        memory.check_recording(T, 5 * num + mjm.nq + 6, ep.seconds)  # the arrays below
         self.rec = {k: np.zeros((T, num)) for k in ("angles", "velocity", "output", "coupling", "torque")}
         self.qpos, self.com, self.path = np.zeros((T, mjm.nq)), np.zeros((T + 1, 3)), np.zeros((T + 1, 2))
         self.force = np.zeros(T)

@@ -97,6 +97,14 @@ def test_bad_configuration_file(tmp_path):
     assert rc == 2 and "axis parallel to the module" in err and len(err.strip().splitlines()) == 1
 
 
+@pytest.mark.hostile
+def test_an_episode_too_long_to_record_is_one_line(tmp_path):
+    rc, _, err = mtran("simulate", "two_module", "--seconds", "1e9", "--no-video", "--out", str(tmp_path / "s"))
+    assert rc == 2 and len(err.strip().splitlines()) == 1, err
+    assert "setting episode.seconds: recording one episode of 1e+09 s needs about" in err
+    assert not any((tmp_path / "s").iterdir())
+
+
 def test_validate_show_export(tmp_path):
     assert cli.main(["validate", "wheel"]) == 0
     png = tmp_path / "w.png"
