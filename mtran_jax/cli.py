@@ -189,15 +189,19 @@ def cmd_export(args) -> int:
     return 0
 
 
-def _load_genome(path: str, num: int):
-    from . import genome
-
+def _read_genome_file(path: str) -> dict:
     try:
         data = read_json(path)
     except MtranError as e:
         raise MtranError(f"--genome {e}") from None
     if not isinstance(data, dict):
         raise MtranError(f"--genome {path}: expected a best.json or a genome object")
+    return data
+
+
+def _load_genome(path: str, data: dict, num: int):
+    from . import genome
+
     try:
         return genome.from_json(data.get("genome", data), num)
     except MtranError as e:  # name the file: "--genome F: weights must be -1, 0 or 1"
@@ -209,13 +213,16 @@ def cmd_simulate(args) -> int:
     import numpy as np
 
     from . import analysis, episode, genome, mjcf, morphology, simulate
+    from . import settings as S
 
-    cfg = _settings(args)
+    data = _read_genome_file(args.genome) if args.genome else {}
+    saved = data.get("settings") if not args.settings else None  # a best.json replays under its run's settings
+    cfg = _settings(args, S.load(saved=saved) if isinstance(saved, dict) else None)
     morph = morphology.load(args.config)
     mjm = mjcf.build_model(morph, cfg)
     ep = episode.make_episode(mjm, morph, cfg)
     if args.genome:
-        g = _load_genome(args.genome, morph.num)
+        g = _load_genome(args.genome, data, morph.num)
     else:
         g = jax.tree.map(lambda x: x[0], genome.population(jax.random.PRNGKey(args.seed or 0), 1, morph.num, cfg))
     out = Path(args.out)
@@ -469,7 +476,9 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_export)
     p = sub.add_parser("simulate", help="one episode: metrics, trajectory, plot, video")
     p.add_argument("config")
-    p.add_argument("--genome", metavar="FILE", help="a genome JSON or a run's best.json")
+    p.add_argument(
+        "--genome", metavar="FILE", help="a genome JSON or a run's best.json (replayed under its run's settings)"
+    )
     p.add_argument("--seed", type=int, help="random genome seed (without --genome)")
     p.add_argument("--seconds", type=float)
     p.add_argument("--out", required=True, metavar="DIR")

@@ -167,6 +167,11 @@ def test_evolve_then_resume_from_the_command_line(tmp_path):
     assert cli.main(["evolve", "--resume", str(out), "--generations", "4", "--set", "run.devices=1", "--quiet"]) == 0
     rc, _, err = mtran("evolve", "--resume", str(out), "--set", "ga.s_rate=0.5")
     assert rc == 2 and "ga.s_rate" in err and len(err.strip().splitlines()) == 1
+    # its best gait replays under the run's own settings (0.45 s episodes): the recorded fitness, bitwise
+    best = json.loads((out / "best.json").read_text())
+    assert cli.main(["simulate", "two_module", "--genome", str(out / "best.json"), "--out", str(tmp_path / "s"),
+                     "--no-video"]) == 0  # fmt: skip
+    assert json.loads((tmp_path / "s" / "metrics.json").read_text())["fitness"] == best["fitness"]
 
 
 def test_the_calibrated_settings_preset_changes_only_the_motor(tmp_path):
