@@ -217,7 +217,11 @@ def cmd_simulate(args) -> int:
 
     data = _read_genome_file(args.genome) if args.genome else {}
     saved = data.get("settings") if not args.settings else None  # a best.json replays under its run's settings
-    cfg = _settings(args, S.load(saved=saved) if isinstance(saved, dict) else None)
+    try:
+        base = S.load(saved=saved) if isinstance(saved, dict) else None
+    except MtranError as e:
+        raise MtranError(f"--genome {args.genome}: its settings: {e}") from None
+    cfg = _settings(args, base)
     morph = morphology.load(args.config)
     mjm = mjcf.build_model(morph, cfg)
     ep = episode.make_episode(mjm, morph, cfg)
@@ -414,11 +418,7 @@ def settings_help() -> str:
 def _common(p, settings=True):
     if settings:
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a setting, e.g. cpg.k=8")
-        p.add_argument(
-            "--settings",
-            metavar="FILE",
-            help=settings_help(),
-        )
+        p.add_argument("--settings", metavar="FILE", help=settings_help())
         p.add_argument("--terrain", choices=CHOICES["physics.terrain"])
 
 

@@ -105,6 +105,16 @@ def test_an_episode_too_long_to_record_is_one_line(tmp_path):
     assert not any((tmp_path / "s").iterdir())
 
 
+@pytest.mark.hostile
+def test_a_best_json_with_broken_settings_is_named(tmp_path):
+    best = json.loads(open(THREAD_BEST).read())
+    best["settings"]["ga"]["population"] = -5
+    (tmp_path / "b.json").write_text(json.dumps(best))
+    rc, _, err = mtran("simulate", "thread", "--genome", str(tmp_path / "b.json"), "--out", str(tmp_path / "s"))
+    said = f"mtran simulate: error: --genome {tmp_path / 'b.json'}: its settings: "
+    assert rc == 2 and err.strip() == said + "setting ga.population: must be at least 4"
+
+
 def test_validate_show_export(tmp_path):
     assert cli.main(["validate", "wheel"]) == 0
     png = tmp_path / "w.png"
