@@ -24,6 +24,16 @@ def physical_bytes() -> int | None:
         return None
 
 
+def _episode_fits(what: str, need: int, seconds: float) -> None:
+    """Refuse ``what`` (one episode of ``seconds``) when its ``need`` bytes would not fit in this machine."""
+    have = physical_bytes()
+    if have is not None and need > 0.8 * have:
+        raise MtranError(
+            f"setting episode.seconds: {what} of {seconds:g} s needs about {need / 2**30:,.1f} GiB of memory, "
+            f"this machine has {have / 2**30:,.1f} GiB: lower episode.seconds"
+        )
+
+
 def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
     """Refuse a population whose host arrays would not fit in this machine's memory (the estimate
     and the memory in the message)."""
@@ -32,11 +42,7 @@ def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
     one, have = host_bytes_per_individual(num, cfg), physical_bytes()
     need = n * one
     if have is not None and need > 0.8 * have:
-        if one > 0.8 * have:  # not the population: one episode alone is too long to hold
-            raise MtranError(
-                f"setting episode.seconds: one episode of {cfg['episode']['seconds']:g} s needs about "
-                f"{one / 2**30:,.1f} GiB of memory, this machine has {have / 2**30:,.1f} GiB: lower episode.seconds"
-            )
+        _episode_fits("one episode", one, cfg["episode"]["seconds"])  # one alone too long: not the population
         raise MtranError(
             f"setting {key}: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
             f"this machine has {have / 2**30:,.1f} GiB: lower {key} (or the number of seeds)"
@@ -45,12 +51,7 @@ def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
 
 def check_recording(n_ctrl: int, per_step: int, seconds: float) -> None:
     """Refuse to record an episode whose ``per_step`` float64 samples per control step would not fit."""
-    need, have = 8 * per_step * (n_ctrl + 1), physical_bytes()
-    if have is not None and need > 0.8 * have:
-        raise MtranError(
-            f"setting episode.seconds: recording one episode of {seconds:g} s needs about {need / 2**30:,.1f} GiB "
-            f"of memory, this machine has {have / 2**30:,.1f} GiB: lower episode.seconds"
-        )
+    _episode_fits("recording one episode", 8 * per_step * (n_ctrl + 1), seconds)
 
 
 def device_bytes() -> int | None:
