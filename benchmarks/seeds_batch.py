@@ -17,7 +17,7 @@ import json
 import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import evolve
+from mtran_jax import backends, evolve
 from mtran_jax.bench import host_info, run_settings
 from mtran_jax.cli import Parser, at_least, script
 
@@ -36,7 +36,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--population", type=int, default=150)
     ap.add_argument("--generations", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=15.0, help="episode length")
-    ap.add_argument("--backend", default="auto")
+    ap.add_argument("--backend", default="auto", choices=backends.CHOICES)
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     cfg = run_settings(args.population, args.generations, args.seconds)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import evolve
+from mtran_jax import backends, evolve
 from mtran_jax.bench import run_settings
 from mtran_jax.cli import Parser, script
 
@@ -26,7 +26,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--population", type=int, default=8)
     ap.add_argument("--generations", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=0.45)
-    ap.add_argument("--backend", default="mjx")
+    ap.add_argument("--backend", default="mjx", choices=backends.CHOICES)
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     cfg = run_settings(args.population, args.generations, args.seconds)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import evolve, morphology, runner, settings
+from mtran_jax import backends, evolve, morphology, runner, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
 
 PAPER = {"frequency_hz": 1.21, "speed_cm_s": 6.7}
@@ -64,7 +64,7 @@ def main(argv=None):
     ap.add_argument("--population", type=int, default=30)
     ap.add_argument("--generations", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=8.0)
-    ap.add_argument("--backend", default="auto")
+    ap.add_argument("--backend", default="auto", choices=backends.CHOICES)
     ap.add_argument("--settings", default=None, help=settings_help())
     args = ap.parse_args(argv)
     if args.backend == "cpu":

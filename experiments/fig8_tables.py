@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import evolve, genome, runner, settings
+from mtran_jax import backends, evolve, genome, runner, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
@@ -65,7 +65,7 @@ def main(argv=None):
     ap.add_argument("--population", type=int, default=150)
     ap.add_argument("--generations", type=int, default=150)
     ap.add_argument("--seconds", type=float, default=15.0)
-    ap.add_argument("--backend", default="auto")
+    ap.add_argument("--backend", default="auto", choices=backends.CHOICES)
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--settings", default=None, help=settings_help())
     ap.add_argument("--fresh", action="store_true", help="replace runs already in --out instead of continuing them")

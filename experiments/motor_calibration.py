@@ -20,6 +20,7 @@ try:  # imported as experiments.motor_calibration (the tests), or run as a scrip
 except ImportError:
     import fig8_tables
 
+from mtran_jax import backends
 from mtran_jax.cli import Parser, script
 
 VARIANTS = {  # name: settings changed
@@ -39,7 +40,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--population", type=int, default=20)
     ap.add_argument("--generations", type=int, default=15)
     ap.add_argument("--seconds", type=float, default=6.0)
-    ap.add_argument("--backend", default="cpu")
+    ap.add_argument("--backend", default="cpu", choices=backends.CHOICES)
     ap.add_argument("--tabulate", action="store_true", help="only tabulate the variant folders already in --out")
     args = ap.parse_args(argv)
     rows = []

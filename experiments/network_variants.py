@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import evolve, runner, settings
-from mtran_jax.cli import Parser, script, settings_help
+from mtran_jax import backends, evolve, runner, settings
+from mtran_jax.cli import Parser, parse_seeds, script, settings_help
 
 VARIANTS = {"global (free)": {}, "symmetric (§V-A)": {"ga.symmetric": True}, "local (§V-B)": {"ga.network": "local"}}
 
@@ -26,14 +26,13 @@ def main(argv=None):
     ap.add_argument("--population", type=int, default=150)
     ap.add_argument("--generations", type=int, default=150)
     ap.add_argument("--seconds", type=float, default=15.0)
-    ap.add_argument("--backend", default="auto")
+    ap.add_argument("--backend", default="auto", choices=backends.CHOICES)
     ap.add_argument("--settings", default=None, help=settings_help())
     args = ap.parse_args(argv)
     if args.backend == "cpu":
         runner.cpu_only()
     args.out.mkdir(parents=True, exist_ok=True)
-    a, _, b = args.seeds.partition("-")
-    seeds = list(range(int(a), int(b or a) + 1))
+    seeds = parse_seeds(args.seeds)
     base = {"ga.population": args.population, "ga.generations": args.generations, "episode.seconds": args.seconds}
     rows = []
     for label, pairs in VARIANTS.items():

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
+import re
 import sys
 from pathlib import Path
 
@@ -100,22 +101,25 @@ def _settings(args, base=None):
 
 
 def parse_seeds(text: str) -> list[int]:
-    """``--seeds`` text (0-9, 1,3,5) as a list of distinct seeds; bad text is one line."""
-    if not text.strip():
-        raise MtranError("--seeds '': expected a list like 0-9 or 1,3,5")
-    out = []
-    try:
-        for part in text.split(","):
-            if "-" in part.strip()[1:]:
-                a, b = part.split("-", 1)
-                out += list(range(int(a), int(b) + 1))
-            else:
-                out.append(int(part))
-    except ValueError:
-        raise MtranError(f"--seeds {text!r}: expected a list like 0-9 or 1,3,5") from None
-    if not out or len(set(out)) != len(out):
-        raise MtranError(f"--seeds {text!r}: seeds must be distinct and at least one")
-    return out
+    """``--seeds`` text (0-9, 1,3,5, -2--1) as a list of distinct seeds; bad text is one line."""
+    from . import settings as S
+
+    where, out = f"--seeds {text!r}", []
+    for part in text.split(","):
+        if m := re.fullmatch(r"\s*(-?\d+)\s*-\s*(-?\d+)\s*", part):
+            a, b = int(m[1]), int(m[2])
+            if b < a:
+                raise MtranError(f"{where}: the range {a}-{b} is empty (write {b}-{a})")
+            if b - a >= S.MAX_SEEDS:
+                raise MtranError(f"{where}: {b - a + 1:,} seeds; one batch takes 1 to {S.MAX_SEEDS:,}")
+            out += range(a, b + 1)
+            if len(out) > S.MAX_SEEDS:
+                break  # check_seeds names the count
+        elif re.fullmatch(r"\s*-?\d+\s*", part):
+            out.append(int(part))
+        else:
+            raise MtranError(f"{where}: expected a list like 0-9 or 1,3,5")
+    return S.check_seeds(out, where)
 
 
 def cmd_validate(args) -> int:

@@ -194,7 +194,7 @@ def _resume_setup(resume, cfg, seeds, backend, optimizer, generations, held) -> 
     new = _frozen(
         frozen["configuration"],
         cfg_new,
-        seeds or frozen["seeds"],
+        S.check_seeds(seeds) if seeds else frozen["seeds"],
         backend or frozen["backend"],
         optimizer or frozen["optimizer"],
     )
@@ -211,7 +211,7 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
         cfg = S.override(cfg, {"ga.generations": generations})
     config_data = morphology.read(config if config is not None else "four_legged")
     t = S.typed(cfg)
-    seeds = list(seeds if seeds is not None else [t.run.seed])
+    seeds = S.check_seeds(seeds if seeds is not None else [t.run.seed])
     optimizer = optimizer or t.run.optimizer
     morph = morphology.parse(config_data, str(config_data.get("name", config)))
     mjcf.check_depth(morph, mjcf.tree_root(morph, t.physics.root), t.physics.root)

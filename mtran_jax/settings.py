@@ -12,6 +12,7 @@ import dataclasses
 import difflib
 import json
 import math
+import numbers
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -21,6 +22,8 @@ from .errors import MtranError
 from .registry import Registry
 
 Settings = dict[str, dict[str, Any]]
+INT32 = 2**31  # integer settings and seeds stay in JAX's int32: |value| < 2^31
+MAX_SEEDS = 100_000  # runs in one batch (each writes its own seed_<S>/ folder)
 
 CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
     "physics.integrator": ("euler", "implicitfast", "rk4", "implicit"),
@@ -79,7 +82,7 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
             out = None
         if out is None or isinstance(value, bool):
             raise MtranError(f"setting {key}: expected an integer, got {str(value)[:40]!r}")
-        if not -(2**31) <= out < 2**31:  # JAX's int32
+        if not -INT32 <= out < INT32:
             raise MtranError(f"setting {key}: {str(out)[:40]} is out of range (|value| < 2^31)")
         return out
     if isinstance(default, float):
@@ -288,6 +291,25 @@ def validate(tree: Settings) -> None:
     for ok, key, why in _relations(tree):
         if not ok:
             raise MtranError(f"setting {key}: {why}")
+
+
+def check_seeds(seeds: Any, where: str = "seeds") -> list[int]:
+    """The runs' seeds as a list: integers in int32, distinct, 1 to MAX_SEEDS of them; else one line."""
+    if isinstance(seeds, str | bytes) or not hasattr(seeds, "__iter__"):
+        raise MtranError(f"{where}: expected a list of integers, got {type(seeds).__name__}")
+    seeds = list(seeds)
+    if not 1 <= len(seeds) <= MAX_SEEDS:
+        raise MtranError(f"{where}: {len(seeds):,} seeds; one batch takes 1 to {MAX_SEEDS:,}")
+    for s in seeds:
+        if isinstance(s, bool) or not isinstance(s, numbers.Integral) or not -INT32 <= s < INT32:
+            raise MtranError(f"{where}: seed {str(s)[:40]} is not an integer with |value| < 2^31")
+    seeds = [int(s) for s in seeds]
+    seen = set()
+    for s in seeds:
+        if s in seen:
+            raise MtranError(f"{where}: seed {s} appears twice (each run needs its own)")
+        seen.add(s)
+    return seeds
 
 
 def population(tree: Settings, optimizer: str) -> tuple[str, int]:

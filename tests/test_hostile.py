@@ -2,7 +2,9 @@
 key or range), never another exception: one test per class of bad input, with cases of our own."""
 
 import json
+import re
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import settings as hsettings
@@ -91,6 +93,42 @@ def test_random_settings_are_valid_or_one_line(key, value):
         settings.override(settings.defaults(), {key: value})
     except MtranError as e:
         assert "\n" not in str(e)
+
+
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        ("3-1", "the range 3-1 is empty (write 1-3)"),
+        ("0-2,2", "seed 2 appears twice"),
+        ("0-10000000000", "10,000,000,001 seeds; one batch takes 1 to 100,000"),  # never built as a list
+        (",".join(["0-60000"] * 5000), "seeds"),
+        ("99999999999", "seed 99999999999 is not an integer with |value| < 2^31"),  # would share a key
+        ("1-", "expected a list like 0-9"),
+        ("", "expected a list like 0-9"),
+    ],
+)
+def test_bad_seeds_are_one_line(text, message):
+    from mtran_jax import cli
+
+    with pytest.raises(MtranError, match=re.escape(message)):
+        cli.parse_seeds(text)
+
+
+def test_seeds_parse_ranges_lists_and_negatives():
+    from mtran_jax import cli
+
+    assert cli.parse_seeds(" 4 - 6 ,9") == [4, 5, 6, 9] and cli.parse_seeds("-2--1") == [-2, -1]
+    assert len(cli.parse_seeds(f"0-{settings.MAX_SEEDS - 1}")) == settings.MAX_SEEDS
+    assert settings.check_seeds(np.arange(3)) == [0, 1, 2]
+    for bad in ([], [1.5], [True], "01", [2**31]):
+        with pytest.raises(MtranError, match="^seeds: "):
+            settings.check_seeds(bad)
+
+
+def test_the_api_refuses_bad_seeds_before_a_folder_exists(tmp_path):
+    with pytest.raises(MtranError, match="seed 1 appears twice"):
+        runner.evolve("two_module", tmp_path / "r", seeds=[1, 2, 1])
+    assert not (tmp_path / "r").exists()
 
 
 @pytest.mark.parametrize(
