@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import MtranError, read_json
+from .runfolder import read_history
 
 
 def runs(folders: list[str | Path]) -> list[Path]:
@@ -22,16 +23,15 @@ def runs(folders: list[str | Path]) -> list[Path]:
             out += [p.parent for p in sorted(f.glob("seed_*/metrics.jsonl"))]
         else:
             raise MtranError(f"{f}: not a run folder (no metrics.jsonl, no seed_*/metrics.jsonl)")
+    seen = {}
+    for p in out:  # a run given twice (or inside a --seeds folder also given) would count twice
+        if (same := seen.setdefault(p.resolve(), p)) is not p:
+            raise MtranError(f"{p}: given twice" + (f" (also as {same})" if str(same) != str(p) else ""))
     return out
 
 
 def history(run: Path) -> list[dict]:
-    rows = []
-    for k, line in enumerate((run / "metrics.jsonl").read_text().splitlines()):
-        try:
-            rows.append(json.loads(line))
-        except ValueError:
-            raise MtranError(f"{run / 'metrics.jsonl'}: line {k + 1} is not JSON") from None
+    rows = read_history(run / "metrics.jsonl")
     if not rows:
         raise MtranError(f"{run / 'metrics.jsonl'}: no generation yet")
     return rows

@@ -1,6 +1,6 @@
 """A run folder: what a run owns in it, how ``--force`` clears it, and the lock that lets one process
 own it at a time. A folder is a run's when its config.json is one a run wrote; ``--force`` removes
-only the files and folders a run writes, never a user's own."""
+only the files and folders a run writes, never a user's own. Its metrics.jsonl is read back here too."""
 
 from __future__ import annotations
 
@@ -17,6 +17,33 @@ RUN_FILES += ("best_gait.mp4", "best_gait.gif")
 RUN_DIRS = ("checkpoints",)
 LOCK = ".mtran.lock"
 _CONFIG_KEYS = {"configuration", "settings", "seeds", "backend", "optimizer"}
+
+
+HISTORY_KEYS = ("generation", "best", "mean", "speed", "frequency")  # what every metrics.jsonl row holds
+
+
+def read_history(f: Path) -> list[dict]:
+    """The rows of a metrics.jsonl (a JSON object per generation); a damaged file is one line naming it."""
+    try:
+        text = Path(f).read_bytes().decode("utf-8")
+    except OSError as e:
+        raise MtranError(f"{f}: cannot read ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise MtranError(f"{f}: not UTF-8 text (byte {e.start})") from None
+    rows = []
+    for k, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except (ValueError, RecursionError):
+            raise MtranError(f"{f}: line {k} is not JSON") from None
+        number = lambda v: isinstance(v, int | float) and not isinstance(v, bool)  # noqa: E731
+        missing = [key for key in HISTORY_KEYS if not (isinstance(row, dict) and number(row.get(key)))]
+        if missing:
+            raise MtranError(f"{f}: line {k} is not a generation's row (no number for {', '.join(missing)})")
+        rows.append(row)
+    return rows
 
 
 def write(path: Path, text: str, generation: int | None = None) -> None:

@@ -7,13 +7,12 @@ and the optimizer state of its newest readable checkpoint, without unpacking sav
 from __future__ import annotations
 
 import dataclasses
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from . import morphology, optimizers
+from . import morphology, optimizers, runfolder
 from . import settings as S
 from .errors import MtranError, read_json
 from .genome import Genome
@@ -51,12 +50,7 @@ def _folders(path: Path, seeds: list[int]) -> list[Path]:
 
 def _history(folder: Path) -> list[dict]:
     f = folder / "metrics.jsonl"
-    if not f.exists():
-        return []
-    try:
-        return [json.loads(line) for line in f.read_text().splitlines() if line.strip()]
-    except json.JSONDecodeError as e:
-        raise MtranError(f"{f}: line {e.lineno} is not JSON") from None
+    return runfolder.read_history(f) if f.exists() else []
 
 
 def _best(folder: Path, num: int) -> dict | None:

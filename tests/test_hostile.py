@@ -247,3 +247,42 @@ def test_a_picture_that_cannot_be_written_is_one_line(tmp_path, args, said, caps
     assert cli.main(["show", "two_module", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert said.format(d=tmp_path) in err and len(err.splitlines()) == 1 and not list(tmp_path.iterdir())
+
+
+ROW = {"generation": 1, "best": 2.0, "mean": 1.0, "speed": 0.01, "frequency": 0.9}
+
+
+@pytest.mark.parametrize(
+    "text,message",
+    [
+        (b"[1]\n", "line 1 is not a generation's row (no number for generation, best, mean, speed, frequency)"),
+        (json.dumps(ROW).encode() + b'\n{"generation": 2, "best": "x"}\n', "line 2 is not a generation's row"),
+        (json.dumps(ROW | {"mean": True}).encode(), "(no number for mean)"),
+        (json.dumps(ROW).encode()[:30], "line 1 is not JSON"),  # cut short
+        (b"\xe9\xff", "not UTF-8 text (byte 0)"),
+        (b"[" * 100_000, "line 1 is not JSON"),
+    ],
+)
+def test_a_damaged_metrics_file_is_one_line(tmp_path, text, message):
+    from mtran_jax import compare, runs
+
+    (tmp_path / "metrics.jsonl").write_bytes(text)
+    (tmp_path / "config.json").write_text(json.dumps({"configuration": morphology.read("two_module"),
+                                                      "settings": settings.defaults(), "seeds": [0]}))  # fmt: skip
+    for read in (lambda: compare.compare([tmp_path], tmp_path / "c"), lambda: runs.load(tmp_path)):
+        with pytest.raises(MtranError, match=re.escape(message)):
+            read()
+
+
+def test_compare_refuses_a_run_given_twice(tmp_path):
+    from mtran_jax import compare
+
+    for name in ("seed_0", "seed_1"):
+        (tmp_path / "b" / name).mkdir(parents=True)
+        (tmp_path / "b" / name / "metrics.jsonl").write_text(json.dumps(ROW) + "\n")
+    (tmp_path / "link").symlink_to(tmp_path / "b" / "seed_1")
+    assert len(compare.runs([tmp_path / "b"])) == 2
+    with pytest.raises(MtranError, match=r"seed_1: given twice$"):
+        compare.runs([tmp_path / "b", tmp_path / "b" / "seed_1"])
+    with pytest.raises(MtranError, match=r"link: given twice \(also as .*seed_1\)"):
+        compare.runs([tmp_path / "b", tmp_path / "link"])
