@@ -148,13 +148,16 @@ def _summary(morph, m) -> str:
     return "\n".join(lines)
 
 
+MAX_PIXELS = 8192  # a side of a picture
+
+
 def _picture_file(path: str, width: int, height: int) -> None:
     """A picture the renderer can write: a size of at least a pixel, a format known by its suffix."""
     from PIL import Image
 
     for name, v in (("--width", width), ("--height", height)):
-        if v < 1:
-            raise MtranError(f"{name} {v}: must be at least 1 pixel")
+        if not 1 <= v <= MAX_PIXELS:  # GL's offscreen buffers end near 16,384; 8,192 square needs 5 GB
+            raise MtranError(f"{name} {v}: must be 1 to {MAX_PIXELS} pixels")
     formats = {e for e, f in Image.registered_extensions().items() if f in Image.SAVE}
     if Path(path).suffix.lower() not in formats:
         raise MtranError(f"--out {path}: name a picture file (.png, .jpg, ...), not {Path(path).suffix or 'no suffix'}")

@@ -234,7 +234,8 @@ def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():
 @pytest.mark.parametrize(
     "args, said",
     [
-        (["--width", "0", "--out", "p.png"], "--width 0: must be at least 1 pixel"),
+        (["--width", "0", "--out", "p.png"], "--width 0: must be 1 to 8192 pixels"),
+        (["--height", "16384", "--out", "p.png"], "--height 16384: must be 1 to 8192 pixels"),  # beyond GL's buffer
         (["--out", "picture"], "--out {d}/picture: name a picture file (.png, .jpg, ...), not no suffix"),
         (["--out", "p.xyz"], "--out {d}/p.xyz: name a picture file"),
         (["--out", "missing/p.png"], "--out {d}/missing/p.png: cannot write"),
