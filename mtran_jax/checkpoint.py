@@ -16,7 +16,9 @@ import orbax.checkpoint as ocp
 
 from .errors import MtranError
 
-logging.getLogger("absl").setLevel(logging.ERROR)
+# orbax's failures reach the caller as exceptions, each reported in one line; its own ERROR logs (a
+# damaged metadata file, a failed write in its saving thread) would repeat them with tracebacks
+logging.getLogger("absl").setLevel(logging.CRITICAL)
 # a damaged checkpoint's failed reads end as asyncio tasks whose errors asyncio logs when they are
 # collected, later than any redirect around the restore; the restore reports them in one line instead
 logging.getLogger("asyncio").setLevel(logging.CRITICAL)
@@ -25,6 +27,8 @@ logging.getLogger("asyncio").setLevel(logging.CRITICAL)
 class Checkpoints:
     def __init__(self, directory: str | Path, every: int = 1, keep: int = 3):
         self.dir = Path(directory).absolute()
+        if self.dir.exists() and not self.dir.is_dir():
+            raise MtranError(f"{self.dir}: a file, not a folder of checkpoints")
         opts = ocp.CheckpointManagerOptions(
             max_to_keep=keep, save_interval_steps=every, enable_async_checkpointing=True, create=True
         )
@@ -45,7 +49,7 @@ class Checkpoints:
     def restore(self, like: Any) -> tuple[int, Any, dict, list[str]]:
         """(step, state, meta, warnings) of the newest checkpoint that reads back whole."""
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, jax.tree.map(np.asarray, like))
-        warnings = []
+        warnings, damaged = [], []
         for step in reversed(self.steps()):
             try:
                 with contextlib.redirect_stderr(io.StringIO()):  # a damaged file: its reader threads print tracebacks
@@ -59,10 +63,9 @@ class Checkpoints:
             except Exception as e:  # a damaged checkpoint: report it and use the one before
                 with contextlib.redirect_stderr(io.StringIO()):
                     gc.collect()  # its failed reader tasks, collected (and printed) here, not later
-                warnings.append(
-                    f"checkpoint {step} in {self.dir} is damaged ({type(e).__name__}); using an earlier one"
-                )
-        raise MtranError(f"{self.dir}: no readable checkpoint" + (f" ({warnings[-1]})" if warnings else ""))
+                damaged.append(f"{step} ({type(e).__name__})")
+                warnings.append(f"checkpoint {damaged[-1]} in {self.dir} is damaged; using an earlier one")
+        raise MtranError(f"{self.dir}: no readable checkpoint" + (f": {', '.join(damaged)} damaged" if damaged else ""))
 
     def wait(self) -> None:
         self.mngr.wait_until_finished()

@@ -270,6 +270,8 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
     try:
         if resumed and ckpt.steps():
             loop = _restore(setup, ckpt, run_id, loop, log)
+        elif resumed:  # stopped before its first checkpoint: nothing to continue from
+            log(f"warning: {setup.out} has no checkpoint yet; the run starts again from its first generation")
         if distributed.is_primary():
             runfolder.write(setup.out / "config.json", json.dumps(frozen, indent=1))
     except BaseException:

@@ -89,6 +89,24 @@ def test_damaged_latest_checkpoint_falls_back(tmp_path):
     assert strip(resumed.history) == strip(full.history)
 
 
+def test_resume_without_a_usable_checkpoint_says_so(tmp_path):
+    evolve("two_module", tmp_path / "r", tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
+    ckpts = tmp_path / "r" / "checkpoints"
+    for f in ckpts.rglob("*"):
+        if f.is_file():
+            f.write_bytes(b"garbage")
+    with pytest.raises(MtranError, match=r"checkpoints: no readable checkpoint: 2 \(\w+\), 1 \(\w+\) damaged$"):
+        evolve(resume=tmp_path / "r", outputs=False)
+    shutil.rmtree(ckpts)
+    ckpts.write_text("not a folder")
+    with pytest.raises(MtranError, match="checkpoints: a file, not a folder of checkpoints"):
+        evolve(resume=tmp_path / "r", outputs=False)
+    ckpts.unlink()  # stopped before its first checkpoint: it starts again, and says so
+    logs = []
+    again = evolve(resume=tmp_path / "r", outputs=False, log=logs.append)
+    assert any("has no checkpoint yet; the run starts again" in m for m in logs) and len(again.history[0]) == 2
+
+
 def test_sigkill_then_resume(tmp_path):
     out = tmp_path / "k"
     code = (
