@@ -281,18 +281,25 @@ def _intended_backend(args) -> str:
     return typed(_settings(args)).run.backend
 
 
+SETTING_OPTIONS = ("set", "settings", "population", "seed", "paper", "seconds", "terrain")  # on resume: checked
+
+
 def _resume(args, log):
     from . import runfolder, runner
 
+    if args.force or (args.out is not None and Path(args.out).resolve() != Path(args.resume).resolve()):
+        raise MtranError(f"--resume {args.resume}: a resumed run stays in its folder; drop --out and --force")
     cfg = None
-    if args.set or args.settings or args.population or args.seed is not None or args.paper or args.seconds:
+    if any(getattr(args, o) not in (None, False, []) for o in SETTING_OPTIONS):
         if why := runfolder.not_a_run(Path(args.resume)):
             raise MtranError(f"--resume {args.resume}: {why}")
         frozen = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
         cfg = _settings(args, frozen)  # the run's own settings, with what the user changed on top
     return runner.evolve(
+        args.config,  # given, it must be the run's own
         resume=args.resume,
         cfg=cfg,
+        seeds=parse_seeds(args.seeds) if args.seeds is not None else None,
         generations=args.generations,
         progress=not args.quiet,
         backend=args.backend,

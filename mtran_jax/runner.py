@@ -180,7 +180,7 @@ class Setup:
     saved: dict | None = None  # a resumed run's config.json as it was on disk
 
 
-def _resume_setup(resume, cfg, seeds, backend, optimizer, generations, held) -> Setup:
+def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, held) -> Setup:
     """The run in ``resume``, with what the caller changed on top; anything that matters is refused."""
     out = Path(resume)
     if why := runfolder.not_a_run(out):
@@ -192,7 +192,7 @@ def _resume_setup(resume, cfg, seeds, backend, optimizer, generations, held) -> 
     if generations is not None:
         cfg_new = S.override(cfg_new, {"ga.generations": generations})
     new = _frozen(
-        frozen["configuration"],
+        morphology.read(config) if config is not None else frozen["configuration"],
         cfg_new,
         S.check_seeds(seeds) if seeds else frozen["seeds"],
         backend or frozen["backend"],
@@ -324,7 +324,7 @@ def evolve(
     """
     started, log = time.time(), log or (lambda s: None)
     if resume is not None:
-        setup = _resume_setup(resume, cfg, seeds, backend, optimizer, generations, held)
+        setup = _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, held)
     else:
         setup = _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, held)
     cfg, seeds = setup.cfg, setup.seeds

@@ -148,7 +148,7 @@ def test_videos_are_mp4_at_640x480_through_the_video_extra(tmp_path):
     assert "640x480" in probe.stderr
 
 
-def test_evolve_then_resume_from_the_command_line(tmp_path):
+def test_evolve_then_resume_from_the_command_line(tmp_path, capsys):
     out = tmp_path / "run"
     args = [
         "evolve",
@@ -177,6 +177,13 @@ def test_evolve_then_resume_from_the_command_line(tmp_path):
     assert cli.main(["evolve", "--resume", str(out), "--generations", "4", "--set", "run.devices=1", "--quiet"]) == 0
     rc, _, err = mtran("evolve", "--resume", str(out), "--set", "ga.s_rate=0.5")
     assert rc == 2 and "ga.s_rate" in err and len(err.strip().splitlines()) == 1
+    # what a resume cannot change is refused, never ignored: the structure, the seeds, a terrain, the folder
+    for extra, said in [(["wheel"], "configuration"), (["--seeds", "0-1"], "seeds"), (["--terrain", "sticky"],
+                        "physics.terrain"), (["--out", str(tmp_path / "x")], "stays in its folder"), (["--force"],
+                        "stays in its folder")]:  # fmt: skip
+        assert cli.main(["evolve", "--resume", str(out), "--generations", "5", *extra]) == 2, extra
+        assert said in capsys.readouterr().err
+    assert len((out / "metrics.jsonl").read_text().splitlines()) == 4
     # its best gait replays under the run's own settings (0.45 s episodes): the recorded fitness, bitwise
     best = json.loads((out / "best.json").read_text())
     assert cli.main(["simulate", "two_module", "--genome", str(out / "best.json"), "--out", str(tmp_path / "s"),
