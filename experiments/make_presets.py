@@ -1,7 +1,7 @@
 """Writes the preset configurations (mtran_jax/presets/*.json) from their lattice layouts.
 
 How each of the paper's Fig. 6 configurations was reconstructed is stated in each file's
-"notes" (sourced facts from the paper, guesses from ../shared/design/MTRAN_GEOMETRY.md).
+"notes" (facts sourced from the paper, and our guesses; docs/model.md gives the reasons).
 Leg bend signs are chosen here by forward kinematics so that every leg hangs down.
 Run: python experiments/make_presets.py
 """
@@ -13,7 +13,7 @@ from pathlib import Path
 import mujoco
 
 from mtran_jax import mjcf, morphology
-from mtran_jax.cli import script
+from mtran_jax.cli import Parser, script
 
 OUT = Path(__file__).resolve().parents[1] / "mtran_jax" / "presets"
 
@@ -88,7 +88,7 @@ QUAD_MIRROR = [[0, 1], [2, 4], [3, 5], [8, 6], [9, 7], [10, 12], [11, 13], [16, 
 QUAD_NOTES = (
     "Sourced (paper): 9 modules, 18 CPGs; (a) walks, (b) has the same connections with a flat "
     "posture; CPGs 6 and 8 are the base joints of the two front legs; the half "
-    "{0,10,11,2,3,8,9,16,17} mirrors onto the other nine CPGs. Guessed (MTRAN_GEOMETRY.md): "
+    "{0,10,11,2,3,8,9,16,17} mirrors onto the other nine CPGs. Guessed: "
     "two 4-module chains along x joined by one transverse centre module C at the front bodies; "
     "the right chain is shifted one cell back so that polarity alternates (checkerboard); legs "
     "are the chain end modules, the leg base joint turned 75 deg and the body block that carries "
@@ -96,7 +96,8 @@ QUAD_NOTES = (
 )
 
 
-def main():
+def main(argv=None):
+    Parser(description=__doc__.splitlines()[0]).parse_args(argv)  # no options: a typo is refused
     OUT.mkdir(exist_ok=True)
     write(
         "single",
