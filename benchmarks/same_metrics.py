@@ -6,25 +6,24 @@ repeatability across processes and through a resume.
 """
 
 import json
-import sys
 from pathlib import Path
 
-from mtran_jax.cli import script
+from mtran_jax.cli import Parser, script
 from mtran_jax.errors import MtranError
+from mtran_jax.runfolder import read_history
 
 
 def rows(folder: str) -> list[dict]:
     path = Path(folder) / "metrics.jsonl"
-    try:
-        return [{k: v for k, v in json.loads(line).items() if k != "seconds"} for line in path.read_text().splitlines()]
-    except OSError as e:
-        raise MtranError(f"{path}: cannot read ({e.strerror}); is {folder} a run folder?") from None
-    except json.JSONDecodeError as e:
-        raise MtranError(f"{path}: not JSON lines ({e.msg} at line {e.lineno})") from None
+    if not path.is_file():
+        raise MtranError(f"{folder}: not a run folder (no metrics.jsonl)")
+    return [{k: v for k, v in row.items() if k != "seconds"} for row in read_history(path)]
 
 
-def main(folders: list[str] | None = None) -> dict:
-    folders = sys.argv[1:] if folders is None else folders
+def main(argv: list[str] | None = None) -> dict:
+    ap = Parser(description=__doc__.splitlines()[0])
+    ap.add_argument("folders", nargs="*", help="run folders; the first is the reference")
+    folders = ap.parse_args(argv).folders
     if len(folders) < 2:
         raise MtranError("give two run folders or more")
     ref, *others = [rows(f) for f in folders]

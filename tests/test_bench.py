@@ -110,7 +110,8 @@ def test_same_metrics_ignores_wall_time_and_sees_any_other_difference(tmp_path):
 
     for name, best in [("a", 1.0), ("b", 1.0), ("c", 1.5)]:
         (tmp_path / name).mkdir()
-        rows = [{"generation": 1, "best": best, "seconds": float(ord(name))}]
+        row = {"generation": 1, "best": best, "mean": 0.5, "speed": 0.01, "frequency": 1.0}
+        rows = [row | {"seconds": float(ord(name))}]
         (tmp_path / name / "metrics.jsonl").write_text("\n".join(json.dumps(r) for r in rows) + "\n")
     doc = same_metrics.main([str(tmp_path / n) for n in "abc"])
     assert doc == {"generations": [1, 1, 1], "equal to the first": [True, False]}
