@@ -107,8 +107,13 @@ def _set(tree: Settings, key: str, value: Any) -> None:
     ns, _, name = key.partition(".")
     if ns not in tree or not name or name not in tree[ns]:
         known = sorted(f"{n}.{k}" for n in tree for k in tree[n])
-        close = [k for k in known if k.split(".")[-1] == key.split(".")[-1] or k.startswith(key)]
-        close = close or difflib.get_close_matches(key, known, n=3, cutoff=0.75)  # a misspelling
+        low = key.lower()  # keys are lower case: GA.S_RATE means ga.s_rate
+        close = (
+            [low]
+            if low in known
+            else [k for k in known if low and (k.split(".")[-1] == low.split(".")[-1] or k.startswith(low))]
+        )
+        close = close or difflib.get_close_matches(low, known, n=3, cutoff=0.75)  # a misspelling
         hint = f" (did you mean {', '.join(close[:3])}?)" if close else ""
         raise MtranError(f"unknown setting {key!r}{hint}")
     tree[ns][name] = _coerce(key, value, tree[ns][name])

@@ -287,3 +287,12 @@ def test_compare_refuses_a_run_given_twice(tmp_path):
         compare.runs([tmp_path / "b", tmp_path / "b" / "seed_1"])
     with pytest.raises(MtranError, match=r"link: given twice \(also as .*seed_1\)"):
         compare.runs([tmp_path / "b", tmp_path / "link"])
+
+
+@pytest.mark.parametrize(
+    "key,hint",
+    [("GA.S_RATE", "(did you mean ga.s_rate?)"), ("Ga.Population", "(did you mean ga.population?)"), ("", "")],
+)
+def test_an_unknown_setting_suggests_the_key_meant(key, hint):
+    with pytest.raises(MtranError, match=re.escape(f"unknown setting {key!r}") + ".*" + re.escape(hint)):
+        settings.override(settings.defaults(), {key: 1})
