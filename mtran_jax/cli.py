@@ -426,7 +426,10 @@ def cmd_bench(args) -> int:
 
 
 def settings_help() -> str:
-    return "a JSON settings file (namespaced keys) or a shipped preset: " + ", ".join(presets())
+    return (
+        "a JSON settings file (namespaced keys), a run's config.json or best.json, or a shipped preset: "
+        + ", ".join(presets())
+    )
 
 
 def _common(p, settings=True):

@@ -152,10 +152,13 @@ def presets() -> list[str]:
 def from_file(path: str | Path, base: Settings | None = None) -> Settings:
     """Reads a (partial) settings tree from JSON, on top of ``base`` (default: defaults).
 
-    ``path`` is the name of a preset (shipped, e.g. ``calibrated``, or registered), else a file. Keys
-    starting with ``_`` are comments.
+    ``path`` is the name of a preset (shipped, e.g. ``calibrated``, or registered), else a file: a
+    settings tree, or a run's config.json or best.json (the settings it saved). Keys starting with
+    ``_`` are comments.
     """
     data = PRESETS.load(path)
+    if isinstance(data, dict) and {"configuration", "settings"} <= set(data) and isinstance(data["settings"], dict):
+        data = data["settings"]  # a run's own file: the same settings again
     if isinstance(data, dict):
         data = {k: v for k, v in data.items() if not k.startswith("_")}
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):

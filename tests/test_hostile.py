@@ -296,3 +296,13 @@ def test_compare_refuses_a_run_given_twice(tmp_path):
 def test_an_unknown_setting_suggests_the_key_meant(key, hint):
     with pytest.raises(MtranError, match=re.escape(f"unknown setting {key!r}") + ".*" + re.escape(hint)):
         settings.override(settings.defaults(), {key: 1})
+
+
+def test_a_runs_own_file_gives_its_settings(tmp_path):
+    saved = settings.override(settings.defaults(), {"ga.s_rate": 0.5, "cpg.k": 4.0})
+    run_file = {"configuration": morphology.read("two_module"), "fitness": 1.0, "settings": saved}
+    (tmp_path / "best.json").write_text(json.dumps(run_file))
+    assert settings.from_file(tmp_path / "best.json") == saved
+    (tmp_path / "other.json").write_text(json.dumps({"settings": {"ga": {"s_rate": 0.5}}}))  # not a run's file
+    with pytest.raises(MtranError, match="unknown namespace 'settings'"):
+        settings.from_file(tmp_path / "other.json")
