@@ -58,8 +58,8 @@ def main(argv=None):
         joint = widest_joint(recorded.angles)
         rows = compare(best["configuration"], g, tree, args.seconds, recorded.angles, joint)
         name = morph.joint_names()[joint]
-        doc["gaits"].append({"best": str(path), "configuration": best["configuration"], "joint": name, "rows": rows})
-        lines += table(best["configuration"], name, rows)
+        doc["gaits"].append({"best": str(path), "configuration": morph.name, "joint": name, "rows": rows})
+        lines += table(morph.name, name, rows)
     (args.out / "terrains.json").write_text(json.dumps(doc, indent=1))
     (args.out / "terrains.md").write_text("\n".join(lines))
     print("\n".join(lines))

@@ -215,11 +215,32 @@ def _load_genome(path: str, data: dict, num: int):
         raise MtranError(f"--genome {path}: {str(e).removeprefix('genome: ')}") from None
 
 
+def _replay_structure(config, genome_file, own):
+    """The structure simulate runs: ``config``, else the one a best.json was evolved on (the copy it
+    keeps, or the preset it names), and a note where the gait is replayed on another layout than its own."""
+    from . import morphology
+
+    if isinstance(own, str):  # a best.json of an earlier version: the name of a preset or file
+        try:
+            own = morphology.read(own)
+        except MtranError:
+            own = None
+    if config is None:
+        if not isinstance(own, dict):
+            raise MtranError("give a configuration (a preset or a file), or a --genome best.json (it names its own)")
+        return morphology.parse(own, f"--genome {genome_file}: its configuration"), None
+    morph = morphology.load(config)
+    layout = lambda d: {k: v for k, v in d.items() if k not in ("name", "description", "notes")}  # noqa: E731
+    if isinstance(own, dict) and layout(own) != layout(morphology.read(config)):
+        return morph, f"note: {genome_file} was evolved on {own.get('name', 'another structure')}; replayed on {config}"
+    return morph, None
+
+
 def cmd_simulate(args) -> int:
     import jax
     import numpy as np
 
-    from . import analysis, episode, genome, mjcf, morphology, simulate
+    from . import analysis, episode, genome, mjcf, simulate
     from . import settings as S
 
     data = _read_genome_file(args.genome) if args.genome else {}
@@ -229,11 +250,13 @@ def cmd_simulate(args) -> int:
     except MtranError as e:
         raise MtranError(f"--genome {args.genome}: its settings: {e}") from None
     cfg = _settings(args, base)
-    morph = morphology.load(args.config)
+    morph, note = _replay_structure(args.config, args.genome, data.get("configuration"))
     mjm = mjcf.build_model(morph, cfg)
     ep = episode.make_episode(mjm, morph, cfg)
     if args.genome:
         g = _load_genome(args.genome, data, morph.num)
+        if note:
+            print(f"mtran simulate: {note}", file=sys.stderr)
     else:
         g = jax.tree.map(lambda x: x[0], genome.population(jax.random.PRNGKey(args.seed or 0), 1, morph.num, cfg))
     out = Path(args.out)
@@ -492,7 +515,7 @@ def parser() -> argparse.ArgumentParser:
     _common(p)
     p.set_defaults(func=cmd_export)
     p = sub.add_parser("simulate", help="one episode: metrics, trajectory, plot, video")
-    p.add_argument("config")
+    p.add_argument("config", nargs="?", help="preset or file (default: the structure a --genome best.json names)")
     p.add_argument(
         "--genome", metavar="FILE", help="a genome JSON or a run's best.json (replayed under its run's settings)"
     )

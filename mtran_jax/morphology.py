@@ -339,8 +339,11 @@ def preset_names() -> list[str]:
     return STRUCTURES.names()
 
 
-def load(config: str | Path) -> Morphology:
-    """Loads a preset by name or a configuration file by path."""
+def load(config: str | Path | dict) -> Morphology:
+    """Loads a preset by name, a configuration file by path, or a configuration already decoded (the
+    copy a run's config.json or best.json keeps)."""
+    if isinstance(config, dict):
+        return parse(config, str(config.get("name", "configuration")))
     return parse(read(config), str(config))
 
 

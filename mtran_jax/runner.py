@@ -366,7 +366,7 @@ def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool) ->
     if setup.out is not None and outputs and distributed.is_primary():
         from . import report
 
-        report.write_run(setup.out, morph, setup.cfg, result, log, video)
+        report.write_run(setup.out, morph, setup.cfg, result, log, video, setup.config_data)
     return result
 
 

@@ -189,6 +189,10 @@ def test_evolve_then_resume_from_the_command_line(tmp_path, capsys):
     assert cli.main(["simulate", "two_module", "--genome", str(out / "best.json"), "--out", str(tmp_path / "s"),
                      "--no-video"]) == 0  # fmt: skip
     assert json.loads((tmp_path / "s" / "metrics.json").read_text())["fitness"] == best["fitness"]
+    # best.json keeps its structure: without a configuration it replays on its own, bitwise the same
+    assert best["configuration"]["modules"] == json.loads((out / "config.json").read_text())["configuration"]["modules"]
+    assert cli.main(["simulate", "--genome", str(out / "best.json"), "--out", str(tmp_path / "s2"), "--no-video"]) == 0
+    assert json.loads((tmp_path / "s2" / "metrics.json").read_text())["fitness"] == best["fitness"]
 
 
 def test_the_calibrated_settings_preset_changes_only_the_motor(tmp_path):
