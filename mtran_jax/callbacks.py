@@ -80,8 +80,12 @@ class Checkpointing(Callback):
 
 
 class Progress(Callback):
+    """A bar redrawn in place on a terminal; one line per generation where stderr is a file or a pipe
+    (a batch job's log)."""
+
     def __init__(self, total: int):
         self.total, self.t0, self.done0 = total, time.time(), None
+        self.tty = sys.stderr.isatty()
 
     def after(self, loop, metrics):
         gen = loop.generation
@@ -92,11 +96,13 @@ class Progress(Callback):
         means = [h[-1]["mean"] for h in loop.history if h and h[-1]["valid"] > 0]  # a mean over valid ones
         mean = f"{float(np.mean(means)):9.2f}" if means else "     none"
         bar = "#" * int(20 * gen / self.total)
-        sys.stderr.write(f"\r[{bar:<20}] gen {gen}/{self.total}  best {best:9.2f}  mean {mean}  ETA {eta:5.0f}s ")
+        line = f"[{bar:<20}] gen {gen}/{self.total}  best {best:9.2f}  mean {mean}  ETA {eta:5.0f}s "
+        sys.stderr.write(f"\r{line}" if self.tty else f"{line.rstrip()}\n")
         sys.stderr.flush()
 
     def stopping(self, loop):
-        sys.stderr.write("\n")
+        if self.tty:
+            sys.stderr.write("\n")
 
 
 class Overflow(Callback):

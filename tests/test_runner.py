@@ -223,3 +223,24 @@ def test_runs_of_an_older_version_resume_and_a_refused_resume_changes_nothing(tm
     with pytest.raises(MtranError, match="belong to another run, or config.json was edited"):
         evolve(resume=tmp_path / "old", generations=5, outputs=False)
     assert config.read_text() == before
+
+
+def test_progress_is_a_bar_on_a_terminal_and_lines_in_a_log(monkeypatch):
+    import io
+    import types
+
+    from mtran_jax import callbacks
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    for stream, tty in ((io.StringIO(), False), (Tty(), True)):
+        monkeypatch.setattr(sys, "stderr", stream)
+        bar = callbacks.Progress(2)
+        for gen in (1, 2):
+            row = {"best": 1.5, "mean": 1.0, "valid": 4}
+            bar.after(types.SimpleNamespace(generation=gen, history=[[row] * gen]), {})
+        bar.stopping(None)
+        text = stream.getvalue()
+        assert ("\r" in text) is tty and text.count("\n") == (1 if tty else 2) and "gen 2/2" in text
