@@ -126,8 +126,9 @@ def cmd_validate(args) -> int:
     from . import mjcf, morphology
 
     morph = morphology.load(args.config)
-    mjcf.build_model(morph)
-    print(f"{morph.name}: valid ({len(morph.modules)} modules, {morph.num} CPGs, {len(morph.connections)} connections)")
+    mjcf.build_model(morph, _settings(args))  # the settings shape the model too (physics.root, module sizes)
+    n = len(morph.connections)
+    print(f"{morph.name}: valid ({len(morph.modules)} modules, {morph.num} CPGs, {n} connection{'s' * (n != 1)})")
     return 0
 
 
@@ -501,6 +502,7 @@ def parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="cmd", required=True, parser_class=Parser)
     p = sub.add_parser("validate", help="check a configuration")
     p.add_argument("config", help="preset name or configuration file")
+    _common(p)
     p.set_defaults(func=cmd_validate)
     p = sub.add_parser("show", help="summary and picture of a configuration")
     p.add_argument("config")

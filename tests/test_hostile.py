@@ -158,6 +158,17 @@ def test_a_structure_too_deep_for_the_xml_parser_is_refused_with_its_limit_and_a
     assert mjcf.build_model(chain, cfg).nbody == 601  # the same structure hung from its centre builds
 
 
+def test_validate_judges_a_structure_under_the_settings_given(tmp_path, capsys):
+    from mtran_jax import cli
+
+    mods = [{"name": f"m{i}", "active": [2 * i, 0, 0], "passive": [2 * i + 1, 0, 0], "axis": "y"} for i in range(200)]
+    (tmp_path / "chain.json").write_text(json.dumps({"name": "chain", "modules": mods}))
+    assert cli.main(["validate", str(tmp_path / "chain.json")]) == 2
+    assert cli.main(["validate", str(tmp_path / "chain.json"), "--set", "physics.root=centre"]) == 0
+    assert "chain: valid (200 modules, 400 CPGs, 199 connections)" in capsys.readouterr().out
+    assert cli.main(["validate", "single"]) == 0 and "0 connections)" in capsys.readouterr().out
+
+
 def test_a_start_that_fails_leaves_no_folder_behind(tmp_path, monkeypatch):
     mods = [{"name": f"m{i}", "active": [2 * i, 0, 0], "passive": [2 * i + 1, 0, 0], "axis": "y"} for i in range(200)]
     (tmp_path / "chain.json").write_text(json.dumps({"name": "chain", "modules": mods}))
