@@ -105,17 +105,22 @@ def _adjacency(edges) -> dict[int, list]:
     return children
 
 
-def _height(children: dict[int, list], root: int) -> int:
-    """Depth of the body tree hung from block ``root``: a module edge adds its link and a block."""
-    depth, todo, best = {root: 1}, [root], 1
+def _depths(children: dict[int, list], root: int) -> dict[int, int]:
+    """Each block's depth in the body tree hung from block ``root`` (the root: 1): a rigid edge adds a
+    block, a module edge its link and a block."""
+    depth, todo = {root: 1}, [root]
     while todo:
         node = todo.pop()
         for other, kind in children.get(node, []):
             if other not in depth:
                 depth[other] = depth[node] + (1 if kind == "rigid" else 2)
-                best = max(best, depth[other])
                 todo.append(other)
-    return best
+    return depth
+
+
+def _height(children: dict[int, list], root: int) -> int:
+    """Depth of the body tree hung from block ``root``."""
+    return max(_depths(children, root).values())
 
 
 MAX_DEPTH = 490  # bodies in one chain from the root: tinyxml2 nests at most 500 elements (measured: 496 builds)
@@ -127,8 +132,17 @@ def tree_root(morph: Morphology, where: str = "first") -> int:
     compile size and its sequential work per step)."""
     if where == "first":
         return 0
-    children = _adjacency(_spanning_tree(morph)[0])
-    return min(range(morph.num), key=lambda n: (_height(children, n), n))
+    return _centre(_adjacency(_spanning_tree(morph)[0]), morph.num)
+
+
+def _centre(children: dict[int, list], num: int) -> int:
+    """The block of the lowest ``_height`` (the first on a tie). In a tree a block's farthest block is an
+    end of a longest path (u, v), so its height is the larger of its depths from u and v: three walks,
+    not one per block."""
+    d0 = _depths(children, 0)
+    du = _depths(children, max(d0, key=lambda n: (d0[n], -n)))
+    dv = _depths(children, max(du, key=lambda n: (du[n], -n)))
+    return min(range(num), key=lambda n: (max(du.get(n, 1), dv.get(n, 1)), n))
 
 
 class _Writer:

@@ -3,6 +3,9 @@ import json
 import mujoco
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as st
 
 from mtran_jax import ConfigurationError, episode, mjcf, morphology, settings, simulate
 
@@ -242,3 +245,14 @@ def test_structures_and_settings_presets_share_one_registry(tmp_path):
     (tmp_path / "typo.json").write_text('{"gaa": {}}')  # a misspelt, empty namespace is refused, not ignored
     with pytest.raises(MtranError, match=r"typo.json: unknown namespace 'gaa' \(known: cpg, episode, es"):
         settings.from_file(str(tmp_path / "typo.json"))
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.integers(0, 10**6), st.sampled_from(["rigid", "module"])), min_size=0, max_size=40))
+def test_the_trees_centre_is_the_block_of_least_height(parents):
+    """A random tree (block i + 1 hangs from an earlier block, by a rigid or a module edge): the
+    three-walk centre is the brute-force argmin of the height, first on a tie."""
+    edges = [(p % (i + 1), i + 1, kind) for i, (p, kind) in enumerate(parents)]
+    children, num = mjcf._adjacency(edges), len(parents) + 1
+    brute = min(range(num), key=lambda n: (mjcf._height(children, n), n))
+    assert mjcf._centre(children, num) == brute
