@@ -305,7 +305,7 @@ def check_seeds(seeds: Any, where: str = "seeds") -> list[int]:
     """The runs' seeds as a list: integers in int32, distinct, 1 to MAX_SEEDS of them; else one line."""
     if isinstance(seeds, str | bytes) or not hasattr(seeds, "__iter__"):
         raise MtranError(f"{where}: expected a list of integers, got {type(seeds).__name__}")
-    seeds = list(seeds)
+    seeds = list(seeds) if not hasattr(seeds, "__len__") or len(seeds) <= MAX_SEEDS else seeds  # range(10**10)
     if not 1 <= len(seeds) <= MAX_SEEDS:
         raise MtranError(f"{where}: {len(seeds):,} seeds; one batch takes 1 to {MAX_SEEDS:,}")
     for s in seeds:

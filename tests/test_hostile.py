@@ -120,7 +120,7 @@ def test_seeds_parse_ranges_lists_and_negatives():
     assert cli.parse_seeds(" 4 - 6 ,9") == [4, 5, 6, 9] and cli.parse_seeds("-2--1") == [-2, -1]
     assert len(cli.parse_seeds(f"0-{settings.MAX_SEEDS - 1}")) == settings.MAX_SEEDS
     assert settings.check_seeds(np.arange(3)) == [0, 1, 2]
-    for bad in ([], [1.5], [True], "01", [2**31]):
+    for bad in ([], [1.5], [True], "01", [2**31], range(10**10)):
         with pytest.raises(MtranError, match="^seeds: "):
             settings.check_seeds(bad)
 
