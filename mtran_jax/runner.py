@@ -188,7 +188,12 @@ def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, h
     frozen = json.loads((out / "config.json").read_text())
     if distributed.is_primary():
         held.append(runfolder.Lock(out))
-    cfg_new = S.override(frozen["settings"], {}) if cfg is None else cfg
+    if cfg is None:
+        cfg_new = S.override(frozen["settings"], {})
+    elif isinstance(cfg, dict) and all(isinstance(v, dict) for v in cfg.values()):
+        cfg_new = S.override(cfg, {})  # a tree built on the run's own: keys of an older version stay
+    else:
+        cfg_new = S.complete(cfg)  # a preset or file, or a malformed tree (one line)
     if generations is not None:
         cfg_new = S.override(cfg_new, {"ga.generations": generations})
     new = _frozen(
@@ -206,7 +211,7 @@ def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, h
 
 def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, held) -> Setup:
     """A new run: everything checked (structure, settings, memory) before its folder is made."""
-    cfg = cfg or S.defaults()
+    cfg = S.complete(cfg)
     if generations is not None:
         cfg = S.override(cfg, {"ga.generations": generations})
     config_data = morphology.read(config if config is not None else "four_legged")
@@ -296,7 +301,7 @@ def _best(setup: Setup, loop: Loop) -> list[dict]:
 def evolve(
     config: str | Path | None = None,
     out: str | Path | None = None,
-    cfg: S.Settings | None = None,
+    cfg: S.Settings | str | None = None,
     seeds: list[int] | None = None,
     backend: str | None = None,
     optimizer: str | None = None,
@@ -313,8 +318,9 @@ def evolve(
 ) -> Result:
     """Evolves CPG networks for a configuration; returns the histories and best genomes.
 
-    With ``resume`` the run in that folder continues from its last complete checkpoint
-    (``generations`` may extend it); anything else that differs is refused. With
+    ``cfg``: the settings, a whole tree, part of one (``{"ga": {"population": 40}}``, the rest the
+    defaults) or a preset name or file. With ``resume`` the run in that folder continues from its last
+    complete checkpoint (``generations`` may extend it); anything else that differs is refused. With
     ``time_limit`` (seconds of wall time) the run stops, checkpointed, before a generation
     that would end past it (the last generation's time is the estimate); resuming continues it.
     SIGINT or SIGTERM stops it at the next generation boundary, checkpointed (``interrupted_at``), or

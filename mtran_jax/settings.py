@@ -161,16 +161,27 @@ def from_file(path: str | Path, base: Settings | None = None) -> Settings:
         data = data["settings"]  # a run's own file: the same settings again
     if isinstance(data, dict):
         data = {k: v for k, v in data.items() if not k.startswith("_")}
+    return _apply(base or defaults(), data, f"settings file {path}")
+
+
+def complete(cfg: Any) -> Settings:
+    """A whole, checked tree from what a caller of the API gives: None (the defaults), a tree or part of
+    one (``{namespace: {key: value}}``, every key known, every value checked), or a preset or file."""
+    if cfg is None:
+        return defaults()
+    if isinstance(cfg, str | Path):
+        return from_file(cfg)
+    return _apply(defaults(), cfg, "settings")
+
+
+def _apply(tree: Settings, data: Any, source: str) -> Settings:
+    """``tree`` with a partial tree ``data`` on top; a malformed one is one line naming ``source``."""
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
-        raise MtranError(f"settings file {path}: expected {{namespace: {{key: value}}}}")
-    tree = base or defaults()
+        raise MtranError(f"{source}: expected {{namespace: {{key: value}}}}")
     unknown = sorted(set(data) - set(defaults()))
     if unknown:  # an empty namespace of a misspelt name would otherwise pass unseen
-        raise MtranError(
-            f"settings file {path}: unknown namespace {unknown[0]!r} (known: {', '.join(sorted(defaults()))})"
-        )
-    flat = {f"{ns}.{k}": v for ns, d in data.items() for k, v in d.items()}
-    return override(tree, flat)
+        raise MtranError(f"{source}: unknown namespace {unknown[0]!r} (known: {', '.join(sorted(defaults()))})")
+    return override(tree, {f"{ns}.{k}": v for ns, d in data.items() for k, v in d.items()})
 
 
 def load(path: str | Path | None = None, saved: Settings | None = None) -> Settings:

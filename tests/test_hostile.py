@@ -317,3 +317,14 @@ def test_a_runs_own_file_gives_its_settings(tmp_path):
     (tmp_path / "other.json").write_text(json.dumps({"settings": {"ga": {"s_rate": 0.5}}}))  # not a run's file
     with pytest.raises(MtranError, match="unknown namespace 'settings'"):
         settings.from_file(tmp_path / "other.json")
+
+
+def test_the_api_takes_part_of_a_tree_and_refuses_a_malformed_one(tmp_path):
+    part = {"ga": {"population": 4}}
+    assert settings.complete(part) == settings.override(settings.defaults(), {"ga.population": 4})
+    assert settings.complete("calibrated") == settings.from_file("calibrated") and settings.complete(None)
+    for bad, said in [({"ga": 5}, "expected {namespace"), (5, "expected {namespace"), ({"ga": {"popultion": 4}},
+                      "unknown setting 'ga.popultion'"), ({"gaa": {}}, "unknown namespace 'gaa'")]:  # fmt: skip
+        with pytest.raises(MtranError, match=re.escape(said)):
+            runner.evolve("two_module", tmp_path / "r", bad)
+    assert not (tmp_path / "r").exists()
