@@ -231,6 +231,7 @@ def main(argv=None) -> dict:
             with open(args.out, "w") as f:
                 json.dump(result, f, indent=1)
 
+    save()  # an --out that cannot be written fails now, not after the timing
     for config in args.configs:
         morph, mjm, ep = setup(config, cfg)
         steps_per = ep.n_ctrl * ep.n_sub

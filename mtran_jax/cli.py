@@ -71,9 +71,22 @@ def script(main) -> None:
     except MtranError as e:
         print(f"{prog}: error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
+    except OSError as e:
+        if e.filename is None:
+            raise
+        print(f"{prog}: error: {file_error(e)}", file=sys.stderr)
+        raise SystemExit(2) from None
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         raise SystemExit(130) from None
+
+
+def file_error(e: OSError) -> str:
+    """A file the user named that cannot be made, read or written (an --out on a file, a missing
+    folder, no permission, a full disk): one line naming it."""
+    if isinstance(e, FileExistsError):  # mkdir(exist_ok=True) on a file
+        return f"{str(e.filename)[:200]}: a file, not a folder"
+    return f"{str(e.filename)[:200]}: {e.strerror or e}"
 
 
 def _settings(args, base=None):
@@ -556,6 +569,11 @@ def main(argv=None) -> int:
         return args.func(args)
     except MtranError as e:
         print(f"mtran {args.cmd}: error: {e}", file=sys.stderr)
+        return 2
+    except OSError as e:
+        if e.filename is None:  # not a file of the user's: a fault, with its traceback
+            raise
+        print(f"mtran {args.cmd}: error: {file_error(e)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"mtran {args.cmd}: interrupted", file=sys.stderr)

@@ -44,6 +44,8 @@ BAD = [
     (["bench", "--no-mjx", "--set", "physics.root=top"], "physics.root"),
     (["bench", "--no-mjx", "--pops", "0"], "argument --pops: must be at least 1, got 0"),
     (["bench", "--no-mjx", "--repeats", "two"], "argument --repeats: expected an integer, got 'two'"),
+    (["bench", "--no-mjx", "--out", "/proc/b.json"], "/proc/b.json: No such file or directory"),  # before timing
+    (["compare", "/nonexistent", "--out", "/proc/c"], "/nonexistent: not a run folder"),
     (["evolve", "two_module", "--num-processes", "2", "--process-id", "0"], "give --coordinator too"),
     (
         ["evolve", "two_module", "--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "5"],
@@ -68,6 +70,7 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
     (["experiments/fig8_tables.py", "--confgs", "wheel"], "did you mean --configs"),  # an option with choices
     (["experiments/gait_analysis.py", "--best", "mtran_jax/gaits/four_legged.json"], "not a best.json"),
     (["benchmarks/seeds_batch.py", "--seeds", "0"], "argument --seeds: must be at least 1, got 0"),
+    (["experiments/basic_cpg.py", "--out", "README.md"], "README.md: a file, not a folder"),  # any file error
 ]
 
 

@@ -300,6 +300,17 @@ def test_compare_refuses_a_run_given_twice(tmp_path):
         compare.runs([tmp_path / "b", tmp_path / "link"])
 
 
+def test_an_out_that_is_a_file_is_one_line(tmp_path, capsys):
+    from mtran_jax import cli
+
+    (tmp_path / "r").mkdir()
+    (tmp_path / "r" / "metrics.jsonl").write_text(json.dumps(ROW) + "\n")
+    (tmp_path / "f").write_text("mine")
+    assert cli.main(["compare", str(tmp_path / "r"), "--out", str(tmp_path / "f")]) == 2
+    assert capsys.readouterr().err.strip() == f"mtran compare: error: {tmp_path / 'f'}: a file, not a folder"
+    assert (tmp_path / "f").read_text() == "mine"
+
+
 @pytest.mark.parametrize(
     "key,hint",
     [("GA.S_RATE", "(did you mean ga.s_rate?)"), ("Ga.Population", "(did you mean ga.population?)"), ("", "")],
