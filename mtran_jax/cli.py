@@ -330,7 +330,10 @@ def _resume(args, log):
     if any(getattr(args, o) not in (None, False, []) for o in SETTING_OPTIONS):
         if why := runfolder.not_a_run(Path(args.resume)):
             raise MtranError(f"--resume {args.resume}: {why}")
-        frozen = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
+        from . import settings as S
+
+        saved = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
+        frozen = S.load(saved=saved, source=f"--resume {args.resume}: config.json")
         cfg = _settings(args, frozen)  # the run's own settings, with what the user changed on top
     return runner.evolve(
         args.config,  # given, it must be the run's own

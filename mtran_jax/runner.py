@@ -189,7 +189,7 @@ def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, h
     if distributed.is_primary():
         held.append(runfolder.Lock(out))
     if cfg is None:
-        cfg_new = S.override(frozen["settings"], {})
+        cfg_new = S.load(saved=frozen["settings"], source=f"--resume {out}: config.json")
     elif isinstance(cfg, dict) and all(isinstance(v, dict) for v in cfg.values()):
         cfg_new = S.override(cfg, {})  # a tree built on the run's own: keys of an older version stay
     else:
@@ -316,13 +316,12 @@ def evolve(
     signals: callbacks.Signals | None = None,
     held: list | None = None,
 ) -> Result:
-    """Evolves CPG networks for a configuration; returns the histories and best genomes.
-
-    ``cfg``: the settings, a whole tree, part of one (``{"ga": {"population": 40}}``, the rest the
+    """Evolves CPG networks for a configuration; returns the histories and best genomes. ``cfg``:
+    the settings, a whole tree, part of one (``{"ga": {"population": 40}}``, the rest the
     defaults) or a preset name or file. With ``resume`` the run in that folder continues from its last
     complete checkpoint (``generations`` may extend it); anything else that differs is refused. With
-    ``time_limit`` (seconds of wall time) the run stops, checkpointed, before a generation
-    that would end past it (the last generation's time is the estimate); resuming continues it.
+    ``time_limit`` (seconds of wall time) the run stops, checkpointed, before a generation that would
+    end past it (the last generation's time is the estimate); resuming continues it.
     SIGINT or SIGTERM stops it at the next generation boundary, checkpointed (``interrupted_at``), or
     during start-up at the next safe point (KeyboardInterrupt); ``signals``: a handler the caller
     installed earlier (the CLI, before JAX loads). ``held`` is the decorator's: the run folder's lock,

@@ -71,7 +71,7 @@ def load(path: str | Path) -> Run:
     frozen = read_json(path / "config.json")
     if not isinstance(frozen, dict) or not {"configuration", "settings", "seeds"} <= set(frozen):
         raise MtranError(f"{path / 'config.json'}: not a run's config.json")
-    cfg = S.load(saved=frozen["settings"])
+    cfg = S.load(saved=frozen["settings"], source=str(path / "config.json"))
     morph = morphology.parse(frozen["configuration"], str(path / "config.json"))
     seeds, opt_name = list(frozen["seeds"]), frozen.get("optimizer", "ga")
     history = [_history(f) for f in _folders(path, seeds)]

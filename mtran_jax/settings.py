@@ -122,11 +122,19 @@ def _set(tree: Settings, key: str, value: Any) -> None:
 def override(tree: Settings, pairs: dict[str, Any] | list[str]) -> Settings:
     """Returns a copy of ``tree`` with ``{"ns.key": value}`` or ``["ns.key=value"]`` applied.
 
-    Keys that ``tree`` lacks (a tree saved by an older version) take their default values."""
-    out = copy.deepcopy(tree)
-    for ns, d in defaults().items():
+    Keys that ``tree`` lacks (a tree saved by an older version) take their default values; a key this
+    version does not know (a newer version's, or a hand edit) or a value of the wrong type is refused."""
+    base = defaults()
+    if not isinstance(tree, dict):
+        raise MtranError(f"settings: expected {{namespace: {{key: value}}}}, got {type(tree).__name__}")
+    out = copy.deepcopy(base)
+    for ns, d in tree.items():
+        if ns not in base or not isinstance(d, dict):
+            raise MtranError(f"settings: unknown namespace {str(ns)[:40]!r} (known: {', '.join(sorted(base))})")
         for k, v in d.items():
-            out.setdefault(ns, {}).setdefault(k, v)
+            if k not in base[ns]:
+                raise MtranError(f"setting {ns}.{str(k)[:40]}: not a setting of this version of mtran_jax")
+            out[ns][k] = _coerce(f"{ns}.{k}", copy.deepcopy(v), base[ns][k])
     if isinstance(pairs, list):
         items = []
         for p in pairs:
@@ -184,12 +192,18 @@ def _apply(tree: Settings, data: Any, source: str) -> Settings:
     return override(tree, {f"{ns}.{k}": v for ns, d in data.items() for k, v in d.items()})
 
 
-def load(path: str | Path | None = None, saved: Settings | None = None) -> Settings:
+def load(path: str | Path | None = None, saved: Settings | None = None, source: str = "") -> Settings:
     """The tree a script runs under: ``path`` (a file or shipped preset) if given, else a tree a run
-    saved (completed with defaults for keys it lacks), else the defaults."""
+    saved (completed with defaults for keys it lacks; a bad one is named by ``source``), else the
+    defaults."""
     if path:
         return from_file(path)
-    return override(saved, {}) if saved is not None else defaults()
+    if saved is None:
+        return defaults()
+    try:
+        return override(saved, {})
+    except MtranError as e:
+        raise MtranError(f"{source}: {e}" if source else str(e)) from None
 
 
 _POSITIVE = (lambda v: v > 0, "must be positive")

@@ -3,6 +3,7 @@ a folder at a time (stale locks taken over)."""
 
 import json
 import os
+import re
 
 import pytest
 
@@ -89,6 +90,20 @@ def test_a_damaged_config_json_is_named_on_resume_and_the_checkpoints_stay(tmp_p
         runner.evolve(resume=out, generations=2, outputs=False)
     with pytest.raises(MtranError, match="not a run folder \\(no config.json\\)"):
         runner.evolve(resume=tmp_path / "none", generations=2, outputs=False)
+    from mtran_jax import runs
+
+    bad = [
+        ({"future_key": 3}, "setting ga.future_key: not a setting of this version"),
+        ({"population": "many"}, "setting ga.population: expected an integer, got 'many'"),
+    ]
+    for change, said in bad:
+        doc = json.loads(text)
+        doc["settings"]["ga"] |= change  # a newer version's run, or a hand edit
+        (out / "config.json").write_text(json.dumps(doc))
+        with pytest.raises(MtranError, match=re.escape(f"--resume {out}: config.json: {said}")):
+            runner.evolve(resume=out, generations=2, outputs=False)
+        with pytest.raises(MtranError, match=re.escape(f"{out / 'config.json'}: {said}")):
+            runs.load(out)
     assert sorted(p.name for p in (out / "checkpoints").iterdir()) == kept
 
 
