@@ -277,6 +277,10 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
             loop = _restore(setup, ckpt, run_id, loop, log)
         elif resumed:  # stopped before its first checkpoint: nothing to continue from
             log(f"warning: {setup.out} has no checkpoint yet; the run starts again from its first generation")
+        if (
+            resumed and (total := S.typed(setup.cfg).ga.generations) < loop.generation
+        ):  # refused before config.json changes
+            raise MtranError(f"--generations {total}: the run in {setup.out} has done {loop.generation} already")
         if distributed.is_primary():
             runfolder.write(setup.out / "config.json", json.dumps(frozen, indent=1))
     except BaseException:
@@ -345,7 +349,7 @@ def evolve(
     try:
         if setup.out is not None:
             cbs, loop = _folder_callbacks(setup, loop, resume is not None, log)
-        loop = _continue(setup, loop, generations, resume is not None)
+        loop = _continue(setup, loop, generations, resume is not None, log)
         cbs += [callbacks.Overflow(getattr(sim, "sizes", None), log), callbacks.NoneValid(setup.seeds, log)] + (
             [callbacks.Progress(S.typed(cfg).ga.generations)] if progress else []
         )
@@ -397,12 +401,14 @@ def _where(backend: str) -> str:
     return where + (f" on {jax.default_backend().upper()}" if backend != "cpu" else "")
 
 
-def _continue(setup: Setup, loop: Loop, generations: int | None, resumed: bool) -> Loop:
-    """A resumed run's generations checked; a run that stopped on its rule and is given more restarts."""
+def _continue(setup: Setup, loop: Loop, generations: int | None, resumed: bool, log) -> Loop:
+    """A resumed run's generations checked; a run that stopped on its rule and is given more restarts;
+    a finished one is said so (its report is written again)."""
     total, done = S.typed(setup.cfg).ga.generations, loop.generation
-    if resumed and total < done:
-        raise MtranError(f"--generations {total}: the run in {setup.out} has done {done} already")
     if resumed and generations is not None and not bool(np.any(loop.active)) and done < total:
         loop.state = loop.state._replace(active=distributed.replicate(np.ones(len(setup.seeds), bool)))
         loop.stopped = ["generations"] * len(setup.seeds)
+    elif resumed and (done >= total or not bool(np.any(loop.active))):
+        why = f"all {total} generations" if done >= total else f"stopped by its rule at generation {done}"
+        log(f"{setup.out} is finished ({why}); its report is written again; --generations N goes on")
     return loop

@@ -72,6 +72,13 @@ def test_resume_refuses_other_settings_and_out_refuses_overwrite(tmp_path):
     evolve("two_module", tmp_path / "r", tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
     with pytest.raises(MtranError, match="ga.s_rate"):
         evolve(resume=tmp_path / "r", cfg=tiny(**{"ga.s_rate": 0.5}), outputs=False)
+    saved = (tmp_path / "r" / "config.json").read_text()
+    with pytest.raises(MtranError, match="--generations 1: the run in .* has done 2 already"):
+        evolve(resume=tmp_path / "r", generations=1, outputs=False)
+    assert (tmp_path / "r" / "config.json").read_text() == saved  # a refused resume changes nothing
+    logs = []
+    assert len(evolve(resume=tmp_path / "r", outputs=False, log=logs.append).history[0]) == 2
+    assert any("is finished (all 2 generations)" in m for m in logs)
     with pytest.raises(MtranError, match="already holds a run"):
         evolve("two_module", tmp_path / "r", tiny(), backend="cpu", outputs=False)
 
