@@ -355,6 +355,8 @@ def _new_run(args, log):
     from . import runner, settings
     from .morphology import load
 
+    if args.seed is not None and args.seeds is not None:
+        raise MtranError(f"give --seed or --seeds, not both (--seeds {args.seed} is one run of seed {args.seed})")
     config = DEFAULT_JOB["config"] if args.config is None else args.config
     if args.config is None:
         if args.population is None and not args.paper:

@@ -36,6 +36,7 @@ BAD = [
     (["evolve", "two_module", "--time-limit", "-5"], "--time-limit"),
     (["evolve", "two_module", "--time-limit", "inf"], "--time-limit"),
     (["evolve", "two_module", "--seeds", ""], "--seeds ''"),
+    (["evolve", "two_module", "--seed", "5", "--seeds", "0-1"], "give --seed or --seeds, not both"),
     (["evolve", "two_module", "--settings", "calibratd"], "no settings preset of that name (calibrated, fig5_fit)"),
     (["evolve", "two_module", "--backend", "warp", "--deterministic"], "not bitwise repeatable"),
     (["evolve", "two_module", "--set", "run.backend=warp", "--deterministic"], "not bitwise repeatable"),
