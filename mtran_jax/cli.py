@@ -257,6 +257,8 @@ def cmd_simulate(args) -> int:
     from . import analysis, episode, genome, mjcf, simulate
     from . import settings as S
 
+    if args.genome and args.seed is not None:
+        raise MtranError("--seed draws a random genome: give it or --genome, not both")
     data = _read_genome_file(args.genome) if args.genome else {}
     saved = data.get("settings") if not args.settings else None  # a best.json replays under its run's settings
     try:

@@ -37,6 +37,7 @@ BAD = [
     (["evolve", "two_module", "--time-limit", "inf"], "--time-limit"),
     (["evolve", "two_module", "--seeds", ""], "--seeds ''"),
     (["evolve", "two_module", "--seed", "5", "--seeds", "0-1"], "give --seed or --seeds, not both"),
+    (["simulate", "two_module", "--seed", "1", "--genome", THREAD_BEST, "--out", "/tmp/s"], "--seed draws a random"),
     (["evolve", "two_module", "--settings", "calibratd"], "no settings preset of that name (calibrated, fig5_fit)"),
     (["evolve", "two_module", "--backend", "warp", "--deterministic"], "not bitwise repeatable"),
     (["evolve", "two_module", "--set", "run.backend=warp", "--deterministic"], "not bitwise repeatable"),
