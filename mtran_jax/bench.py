@@ -34,6 +34,7 @@ import numpy as np
 
 from . import _env, backends, cpu_backend, episode, fidelity, genome, mjcf, morphology, runner, settings
 from .cli import Parser, at_least
+from .errors import MtranError
 
 # the default gaits a lever must keep: the committed evolved gaits of (a), the thread and the wheel, 8 each
 GAITS = [str(resources.files("mtran_jax").joinpath("gaits", f"{c}.json")) for c in ("four_legged", "thread", "wheel")]
@@ -153,7 +154,7 @@ def _parser() -> Parser:
     ap.add_argument("--repeats", type=at_least(1), default=2)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument(
-        "--backends", nargs="+", choices=["mjx", "warp"], default=["mjx"], help="GPU-family backends timed on --pops"
+        "--backends", nargs="+", choices=["mjx", "warp"], default=None, help="GPU-family backends timed on --pops (mjx)"
     )
     ap.add_argument("--no-mjx", action="store_true", help="time the cpu backend alone")
     ap.add_argument("--single-thread", action="store_true", help="also time the CPU backend on one thread")
@@ -211,6 +212,11 @@ def _cpu_rows(args, mjm, ep, pop, n: int, steps_per: int) -> dict:
 
 def main(argv=None) -> dict:
     args = _parser().parse_args(argv)
+    if args.no_mjx and args.backends:
+        raise MtranError("--no-mjx times the cpu backend alone: drop --backends, or --no-mjx")
+    if args.no_mjx and args.cpu_pops == [] and not args.set:
+        raise MtranError("nothing to do: --no-mjx with an empty --cpu-pops times nothing, and no --set lever to judge")
+    args.backends = args.backends or ["mjx"]
     if args.cache_dir:
         jax.config.update("jax_compilation_cache_dir", args.cache_dir)
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)

@@ -47,6 +47,8 @@ BAD = [
     (["bench", "--no-mjx", "--pops", "0"], "argument --pops: must be at least 1, got 0"),
     (["bench", "--no-mjx", "--repeats", "two"], "argument --repeats: expected an integer, got 'two'"),
     (["bench", "--no-mjx", "--out", "/proc/b.json"], "/proc/b.json: No such file or directory"),  # before timing
+    (["bench", "--no-mjx", "--backends", "warp"], "--no-mjx times the cpu backend alone"),
+    (["bench", "--no-mjx", "--cpu-pops"], "nothing to do"),
     (["compare", "/nonexistent", "--out", "/proc/c"], "/nonexistent: not a run folder"),
     (["evolve", "two_module", "--num-processes", "2", "--process-id", "0"], "give --coordinator too"),
     (
