@@ -89,14 +89,15 @@ class Progress(Callback):
 
     def after(self, loop, metrics):
         gen = loop.generation
-        if self.done0 is None:
-            self.done0, self.t0 = gen - 1, time.time()
-        eta = (time.time() - self.t0) / max(gen - self.done0, 1) * (self.total - gen)
+        if self.done0 is None:  # the clock starts after the first generation (its time is compilation's)
+            self.done0, self.t0 = gen, time.time()
+        done = gen - self.done0
+        eta = f"{(time.time() - self.t0) / done * (self.total - gen):5.0f}s" if done else "    ?s"
         best = max(h[-1]["best"] for h in loop.history if h)
         means = [h[-1]["mean"] for h in loop.history if h and h[-1]["valid"] > 0]  # a mean over valid ones
         mean = f"{float(np.mean(means)):9.2f}" if means else "     none"
         bar = "#" * int(20 * gen / self.total)
-        line = f"[{bar:<20}] gen {gen}/{self.total}  best {best:9.2f}  mean {mean}  ETA {eta:5.0f}s "
+        line = f"[{bar:<20}] gen {gen}/{self.total}  best {best:9.2f}  mean {mean}  ETA {eta} "
         sys.stderr.write(f"\r{line}" if self.tty else f"{line.rstrip()}\n")
         sys.stderr.flush()
 
