@@ -251,4 +251,4 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_in_a_log(monkeypatch):
         bar.stopping(None)
         text = stream.getvalue()
         assert ("\r" in text) is tty and text.count("\n") == (1 if tty else 2) and "gen 2/2" in text
-        assert "gen 1/2" in text and text.split("gen 1/2")[1].split("gen 2/2")[0].rstrip("\r\n ").endswith("ETA     ?s")
+        assert "ETA     ?s" in text.split("gen 2/2")[0] and "ETA     0s" in text.split("gen 2/2")[1]
