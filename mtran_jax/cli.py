@@ -244,8 +244,7 @@ def _replay_structure(config, genome_file, own):
             raise MtranError("give a configuration (a preset or a file), or a --genome best.json (it names its own)")
         return morphology.parse(own, f"--genome {genome_file}: its configuration"), None
     morph = morphology.load(config)
-    layout = lambda d: {k: v for k, v in d.items() if k not in ("name", "description", "notes")}  # noqa: E731
-    if isinstance(own, dict) and layout(own) != layout(morphology.read(config)):
+    if isinstance(own, dict) and morphology.layout(own) != morphology.layout(morphology.read(config)):
         return morph, f"note: {genome_file} was evolved on {own.get('name', 'another structure')}; replayed on {config}"
     return morph, None
 

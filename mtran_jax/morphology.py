@@ -347,6 +347,11 @@ def load(config: str | Path | dict) -> Morphology:
     return parse(read(config), str(config))
 
 
+def layout(data: dict) -> dict:
+    """What of a decoded configuration makes the robot: all but its name, description and notes."""
+    return {k: v for k, v in data.items() if k not in ("name", "description", "notes")}
+
+
 def read(config: str | Path) -> dict:
     """The decoded JSON of a preset (by name: shipped or registered) or a configuration file (by path),
     through the one reader (``errors.read_json``: UTF-8, size and depth limits)."""

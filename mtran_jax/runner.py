@@ -196,8 +196,10 @@ def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, h
         cfg_new = S.complete(cfg)  # a preset or file, or a malformed tree (one line)
     if generations is not None:
         cfg_new = S.override(cfg_new, {"ga.generations": generations})
+    if config is not None and morphology.layout(morphology.read(config)) != morphology.layout(frozen["configuration"]):
+        raise MtranError(f"--resume {out}: the run was made with another configuration than {config}")
     new = _frozen(
-        morphology.read(config) if config is not None else frozen["configuration"],
+        frozen["configuration"],
         cfg_new,
         S.check_seeds(seeds) if seeds else frozen["seeds"],
         backend or frozen["backend"],

@@ -185,9 +185,14 @@ def test_evolve_then_resume_from_the_command_line(tmp_path, capsys):
     rc, _, err = mtran("evolve", "--resume", str(out), "--set", "ga.s_rate=0.5")
     assert rc == 2 and "ga.s_rate" in err and len(err.strip().splitlines()) == 1
     # what a resume cannot change is refused, never ignored: the structure, the seeds, a terrain, the folder
-    for extra, said in [(["wheel"], "configuration"), (["--seeds", "0-1"], "seeds"), (["--terrain", "sticky"],
-                        "physics.terrain"), (["--out", str(tmp_path / "x")], "stays in its folder"), (["--force"],
-                        "stays in its folder")]:  # fmt: skip
+    refused = [
+        (["wheel"], "another configuration than wheel"),
+        (["--seeds", "0-1"], "seeds"),
+        (["--terrain", "sticky"], "physics.terrain"),
+        (["--out", str(tmp_path / "x")], "stays in its folder"),
+        (["--force"], "stays in its folder"),
+    ]
+    for extra, said in refused:
         assert cli.main(["evolve", "--resume", str(out), "--generations", "5", *extra]) == 2, extra
         assert said in capsys.readouterr().err
     assert len((out / "metrics.jsonl").read_text().splitlines()) == 4

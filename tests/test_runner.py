@@ -96,6 +96,21 @@ def test_damaged_latest_checkpoint_falls_back(tmp_path):
     assert strip(resumed.history) == strip(full.history)
 
 
+def test_a_configuration_given_on_resume_is_compared_by_its_layout(tmp_path):
+    from mtran_jax import morphology
+
+    path = tmp_path / "robot.json"
+    data = morphology.read("two_module") | {"notes": "first notes"}
+    path.write_text(json.dumps(data))
+    evolve(str(path), tmp_path / "r", tiny(**{"ga.generations": 1}), backend="cpu", outputs=False)
+    path.write_text(json.dumps(data | {"notes": "notes of a later version", "name": "renamed"}))
+    assert len(evolve(str(path), resume=tmp_path / "r", generations=2, outputs=False).history[0]) == 2
+    data["modules"][1]["posture"] = [10, 0]
+    path.write_text(json.dumps(data))
+    with pytest.raises(MtranError, match="the run was made with another configuration than"):
+        evolve(str(path), resume=tmp_path / "r", generations=3, outputs=False)
+
+
 def test_resume_without_a_usable_checkpoint_says_so(tmp_path):
     evolve("two_module", tmp_path / "r", tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
     ckpts = tmp_path / "r" / "checkpoints"
