@@ -124,7 +124,7 @@ def parse_seeds(text: str) -> list[int]:
             if b < a:
                 raise MtranError(f"{where}: the range {a}-{b} is empty (write {b}-{a})")
             if b - a >= S.MAX_SEEDS:
-                raise MtranError(f"{where}: {b - a + 1:,} seeds; one batch takes 1 to {S.MAX_SEEDS:,}")
+                S.check_seeds(range(a, b + 1), where)  # names the count; the range is never listed
             out += range(a, b + 1)
             if len(out) > S.MAX_SEEDS:
                 break  # check_seeds names the count
@@ -260,10 +260,7 @@ def cmd_simulate(args) -> int:
         raise MtranError("--seed draws a random genome: give it or --genome, not both")
     data = _read_genome_file(args.genome) if args.genome else {}
     saved = data.get("settings") if not args.settings else None  # a best.json replays under its run's settings
-    try:
-        base = S.load(saved=saved) if isinstance(saved, dict) else None
-    except MtranError as e:
-        raise MtranError(f"--genome {args.genome}: its settings: {e}") from None
+    base = S.load(saved=saved, source=f"--genome {args.genome}: its settings") if isinstance(saved, dict) else None
     cfg = _settings(args, base)
     morph, note = _replay_structure(args.config, args.genome, data.get("configuration"))
     mjm = mjcf.build_model(morph, cfg)

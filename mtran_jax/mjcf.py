@@ -142,7 +142,7 @@ def _centre(children: dict[int, list], num: int) -> int:
     d0 = _depths(children, 0)
     du = _depths(children, max(d0, key=lambda n: (d0[n], -n)))
     dv = _depths(children, max(du, key=lambda n: (du[n], -n)))
-    return min(range(num), key=lambda n: (max(du.get(n, 1), dv.get(n, 1)), n))
+    return min(range(num), key=lambda n: (max(du[n], dv[n]), n))
 
 
 class _Writer:

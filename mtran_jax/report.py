@@ -20,7 +20,7 @@ def _fitness_of(cfg) -> str:
     return f"the {f.replica_stat} of eq. 7 over {worlds}; replay_cpu: the unperturbed world"
 
 
-def write_run(out: Path, morph, cfg, result, log, video: bool = True, config_data: dict | None = None) -> None:
+def write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool = True) -> None:
     """The run's report; best.json carries the configuration itself (``config_data``), so the gait
     replays without the file it came from (``mtran simulate --genome best.json``)."""
     mjm = mjcf.build_model(morph, cfg)  # with connection sensors
@@ -35,7 +35,7 @@ def write_run(out: Path, morph, cfg, result, log, video: bool = True, config_dat
         g = genome.Genome(*(np.asarray(x) for x in b["genome"]))
         replay, traj = simulate.run(mjm, ep, g)
         doc = {
-            "configuration": config_data if config_data is not None else morph.name,
+            "configuration": config_data,
             "seed": b["seed"],
             "fitness": b["fitness"],
             "fitness_of": _fitness_of(cfg),

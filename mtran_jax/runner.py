@@ -190,10 +190,8 @@ def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, h
         held.append(runfolder.Lock(out))
     if cfg is None:
         cfg_new = S.load(saved=frozen["settings"], source=f"--resume {out}: config.json")
-    elif isinstance(cfg, dict) and all(isinstance(v, dict) for v in cfg.values()):
-        cfg_new = S.override(cfg, {})  # a tree built on the run's own: keys of an older version stay
     else:
-        cfg_new = S.complete(cfg)  # a preset or file, or a malformed tree (one line)
+        cfg_new = S.complete(cfg)
     if generations is not None:
         cfg_new = S.override(cfg_new, {"ga.generations": generations})
     if config is not None and morphology.layout(morphology.read(config)) != morphology.layout(frozen["configuration"]):
@@ -279,9 +277,8 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
             loop = _restore(setup, ckpt, run_id, loop, log)
         elif resumed:  # stopped before its first checkpoint: nothing to continue from
             log(f"warning: {setup.out} has no checkpoint yet; the run starts again from its first generation")
-        if (
-            resumed and (total := S.typed(setup.cfg).ga.generations) < loop.generation
-        ):  # refused before config.json changes
+        total = S.typed(setup.cfg).ga.generations
+        if resumed and total < loop.generation:  # refused before config.json changes
             raise MtranError(f"--generations {total}: the run in {setup.out} has done {loop.generation} already")
         if distributed.is_primary():
             runfolder.write(setup.out / "config.json", json.dumps(frozen, indent=1))
@@ -377,7 +374,7 @@ def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool) ->
     if setup.out is not None and outputs and distributed.is_primary():
         from . import report
 
-        report.write_run(setup.out, morph, setup.cfg, result, log, video, setup.config_data)
+        report.write_run(setup.out, morph, setup.config_data, setup.cfg, result, log, video)
     return result
 
 

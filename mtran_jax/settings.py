@@ -330,19 +330,17 @@ def check_seeds(seeds: Any, where: str = "seeds") -> list[int]:
     """The runs' seeds as a list: integers in int32, distinct, 1 to MAX_SEEDS of them; else one line."""
     if isinstance(seeds, str | bytes) or not hasattr(seeds, "__iter__"):
         raise MtranError(f"{where}: expected a list of integers, got {type(seeds).__name__}")
-    seeds = list(seeds) if not hasattr(seeds, "__len__") or len(seeds) <= MAX_SEEDS else seeds  # range(10**10)
+    seeds = seeds if hasattr(seeds, "__len__") else list(seeds)  # a range(10**10) is counted, never listed
     if not 1 <= len(seeds) <= MAX_SEEDS:
         raise MtranError(f"{where}: {len(seeds):,} seeds; one batch takes 1 to {MAX_SEEDS:,}")
+    out: dict[int, None] = {}  # ordered, with a set's lookup
     for s in seeds:
         if isinstance(s, bool) or not isinstance(s, numbers.Integral) or not -INT32 <= s < INT32:
             raise MtranError(f"{where}: seed {str(s)[:40]} is not an integer with |value| < 2^31")
-    seeds = [int(s) for s in seeds]
-    seen = set()
-    for s in seeds:
-        if s in seen:
+        if int(s) in out:
             raise MtranError(f"{where}: seed {s} appears twice (each run needs its own)")
-        seen.add(s)
-    return seeds
+        out[int(s)] = None
+    return list(out)
 
 
 def population(tree: Settings, optimizer: str) -> tuple[str, int]:
