@@ -370,6 +370,9 @@ def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool) ->
         return Result(setup.out, loop.history, [], [f"{loop.reason} at generation {gen}"] * n, loop.warnings, gen)
     if loop.reason == "time limit":
         log(f"time limit: stopped at generation {loop.generation} (resume to continue)")
+    for seed, why in zip(setup.seeds, loop.stopped, strict=True):
+        if why.startswith("mean fitness constant"):  # §III-D's rule ended it before ga.generations
+            log(f"seed {seed}: {why}, the stop rule (ga.stop_tolerance=0 turns it off)")
     result = Result(setup.out, loop.history, _best(setup, loop), loop.stopped, loop.warnings)
     if setup.out is not None and outputs and distributed.is_primary():
         from . import report

@@ -206,8 +206,10 @@ def test_stop_when_the_mean_fitness_is_constant():
 
 def test_a_run_stops_on_the_criterion_and_can_be_extended(tmp_path):
     cfg = tiny(**{"ga.stop_tolerance": 100.0, "ga.stop_window": 2})
-    r = evolve("two_module", tmp_path / "s", cfg, backend="cpu", outputs=False)
+    said = []
+    r = evolve("two_module", tmp_path / "s", cfg, backend="cpu", outputs=False, log=said.append)
     assert len(r.history[0]) == 2 and r.stopped[0] == "mean fitness constant at generation 2"
+    assert "seed 0: mean fitness constant at generation 2, the stop rule" in said[-1]  # said, not silent
     again = evolve(resume=tmp_path / "s", outputs=False)  # resumed as it was: it stays stopped
     assert [h["generation"] for h in again.history[0]] == [1, 2]
     assert again.stopped == r.stopped  # the reason is kept in the checkpoint
