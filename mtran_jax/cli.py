@@ -141,7 +141,8 @@ def cmd_validate(args) -> int:
     morph = morphology.load(args.config)
     mjcf.build_model(morph, _settings(args))  # the settings shape the model too (physics.root, module sizes)
     n = len(morph.connections)
-    print(f"{morph.name}: valid ({len(morph.modules)} modules, {morph.num} CPGs, {n} connection{'s' * (n != 1)})")
+    m = len(morph.modules)
+    print(f"{morph.name}: valid ({m} module{'s' * (m != 1)}, {morph.num} CPGs, {n} connection{'s' * (n != 1)})")
     return 0
 
 

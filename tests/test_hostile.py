@@ -166,7 +166,7 @@ def test_validate_judges_a_structure_under_the_settings_given(tmp_path, capsys):
     assert cli.main(["validate", str(tmp_path / "chain.json")]) == 2
     assert cli.main(["validate", str(tmp_path / "chain.json"), "--set", "physics.root=centre"]) == 0
     assert "chain: valid (200 modules, 400 CPGs, 199 connections)" in capsys.readouterr().out
-    assert cli.main(["validate", "single"]) == 0 and "0 connections)" in capsys.readouterr().out
+    assert cli.main(["validate", "single"]) == 0 and "(1 module, 2 CPGs, 0 connections)" in capsys.readouterr().out
 
 
 def test_a_start_that_fails_leaves_no_folder_behind(tmp_path, monkeypatch):
