@@ -249,6 +249,7 @@ RANGES = {
     "module.mass_passive": _POSITIVE,
     "module.mass_link": _POSITIVE,
     "physics.friction": _NOT_NEGATIVE,
+    "physics.terrain_seed": _NOT_NEGATIVE,
     "physics.iterations": _at_least(1),
     "physics.ls_iterations": _at_least(1),
     "physics.unroll": _at_least(1),
@@ -283,6 +284,8 @@ def _relations(tree: Settings) -> list[tuple[bool, str, str]]:
     steps = ep["control_dt"] / dt
     return [
         (tree["module"]["shrink"] >= 0, "module.shrink", "must not be negative"),
+        (tree["cpg"]["u_min"] < tree["cpg"]["u_max"], "cpg.u_min", "must be under cpg.u_max (the range of u at t = 0)"),
+        (tree["cpg"]["v_min"] < tree["cpg"]["v_max"], "cpg.v_min", "must be under cpg.v_max (the range of v at t = 0)"),
         (tree["module"]["shrink"] < tree["module"]["pitch"] / 4, "module.shrink", "must be under module.pitch / 4"),
         (  # migration on: the migrants replace the last children, so they must be fewer than the survivors
             tree["island"]["interval"] == 0 or tree["island"]["migrants"] < survivors(tree),

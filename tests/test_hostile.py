@@ -62,10 +62,13 @@ def test_bad_file_names_are_one_line(tmp_path, name):
         "run.keep_checkpoints=0",
         "run.keep_checkpoints=-1",
         "ga.population=" + "1" * 40,
+        "physics.terrain_seed=-1",  # numpy's generator takes no negative seed
+        "cpg.u_min=9",  # above cpg.u_max: an empty range of initial states
+        "cpg.v_min=3",
     ],
 )
 def test_settings_out_of_range_are_refused_by_key(pair):
-    with pytest.raises(MtranError, match=pair.split("=")[0].split(".")[0]):
+    with pytest.raises(MtranError, match=re.escape(pair.split("=")[0])):  # the key, in the error
         settings.override(settings.defaults(), [pair])
 
 
