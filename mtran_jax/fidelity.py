@@ -83,18 +83,24 @@ def own_spread(ref: dict, jitter: dict) -> dict:
 def compare(ref: dict, new: dict, spread: dict | None = None) -> dict:
     """Medians of ``new`` and of the per-genome relative change against ``ref``; ``keeps``: within RULE
     and no genome that was valid made invalid. Where the set's own ``spread`` says it is chaotic, only
-    validity is judged: ``keeps`` is False if a valid genome was made invalid, else None."""
+    validity is judged: ``keeps`` is False if a valid genome was made invalid, else None. Medians are
+    over the genomes valid in ``new`` (changes: valid in both); NaN where there are none."""
+    valid, valid0 = np.array(new["valid"], bool), np.array(ref["valid"], bool)
+    both = valid & valid0  # an invalid episode has the WORST fitness and a NaN speed: no change to take
     f, f0 = np.array(new["fitness"]), np.array(ref["fitness"])
     s, s0 = np.array(new["speed"]), np.array(ref["speed"])
-    df = float(np.median(np.abs(f - f0) / np.abs(f0)))
-    ds = float(np.median(np.abs(s - s0) / np.abs(s0)))
-    lost = int(np.sum(np.array(ref["valid"]) & ~np.array(new["valid"])))
+    df, ds = (_median(np.abs(x - x0)[both] / np.abs(x0)[both]) for x, x0 in ((f, f0), (s, s0)))
+    lost = int(np.sum(valid0 & ~valid))
     chaotic = bool(spread and spread["chaotic"])
     return {
-        "median_fitness": float(np.median(f)),
-        "median_speed_cm_s": float(100 * np.median(s)),
+        "median_fitness": _median(f[valid]),
+        "median_speed_cm_s": 100 * _median(s[valid]),
         "median_rel_fitness_change": df,
         "median_rel_speed_change": ds,
         "valid": int(np.sum(new["valid"])),
         "keeps": (None if lost == 0 else False) if chaotic else bool(df <= RULE and ds <= RULE and lost == 0),
     } | ({"own_spread": spread} if spread else {})
+
+
+def _median(x: np.ndarray) -> float:
+    return float(np.median(x)) if x.size else float("nan")

@@ -132,6 +132,15 @@ def test_the_fidelity_rule_judges_a_chaotic_set_on_validity_alone():
     lost = moved | {"valid": [True, False, True]}
     assert fidelity.compare(ref, lost, wild)["keeps"] is False  # chaos excuses the size of a change, not a failure
     assert fidelity.compare(ref, ref, calm)["keeps"] is True
+    # an invalid genome (WORST fitness, NaN speed) counts as lost, not as a change of 1e6 or a NaN median
+    failed = {"fitness": [110.0, -1e6, 330.0], "speed": [0.1, float("nan"), 0.3], "valid": [True, False, True]}
+    c = fidelity.compare(ref, failed)
+    assert c["median_fitness"] == 220.0 and abs(c["median_speed_cm_s"] - 20.0) < 1e-9 and c["valid"] == 2
+    assert abs(c["median_rel_fitness_change"] - 0.1) < 1e-12 and c["median_rel_speed_change"] == 0.0
+    assert c["keeps"] is False
+    none = {"fitness": [-1e6] * 3, "speed": [float("nan")] * 3, "valid": [False] * 3}
+    c = fidelity.compare(ref, none)
+    assert np.isnan(c["median_fitness"]) and np.isnan(c["median_rel_speed_change"]) and c["keeps"] is False
     g = fidelity.jittered(fidelity.genome.Genome(np.zeros((1, 2, 2), np.int8), np.full((1, 2, 4), 2.0, np.float32)))
     assert np.allclose(g.init, 2.0 * (1 + fidelity.JITTER), rtol=1e-7, atol=0) and not np.any(g.init == 2.0)
     assert bench.verdict([{"keeps": True}, {"keeps": None}]) is True
