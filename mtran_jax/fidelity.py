@@ -33,7 +33,7 @@ def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.M
         g = genome.from_json(doc["genome"], morph.num)
         g = genome.Genome(g.weights[None], g.init[None])  # a population of one
     else:
-        g = genome.Genome(jnp.asarray(doc["weights"], jnp.int8), jnp.asarray(doc["init"], jnp.float32))
+        g = genome.from_json(doc, morph.num, batch=True)
     if top is not None:
         g = genome.Genome(g.weights[:top], g.init[:top])
     return morph, doc, g

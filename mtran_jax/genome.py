@@ -66,18 +66,29 @@ def to_json(g: Genome) -> dict:
     return {"weights": np.asarray(g.weights).astype(int).tolist(), "init": np.asarray(g.init).astype(float).tolist()}
 
 
-def from_json(d: dict, num: int) -> Genome:
+def from_json(d: dict, num: int, batch: bool = False) -> Genome:
+    """A genome read from a file (``batch``: a list of them), checked: the shapes of ``num`` CPGs,
+    weights in {-1, 0, 1} with a zero diagonal, finite float32 initial states; anything else is an
+    MtranError naming the entry."""
     from .errors import MtranError
 
-    try:
-        w = np.asarray(d["weights"], np.int8)
-        i = np.asarray(d["init"], np.float32)
+    try:  # float64 first: an int8 cast would turn 0.5 into 0 and 300 into an OverflowError
+        w = np.asarray(d["weights"], np.float64)
+        i = np.asarray(d["init"], np.float64)
     except (KeyError, TypeError, ValueError) as e:
         raise MtranError(f"genome: expected 'weights' and 'init' arrays ({e})") from None
-    if w.shape != (num, num) or i.shape != (num, 4):
-        raise MtranError(
-            f"genome: shapes {w.shape} and {i.shape} do not fit {num} CPGs (need ({num}, {num}) and ({num}, 4))"
-        )
-    if not np.isin(w, (-1, 0, 1)).all():
-        raise MtranError("genome: weights must be -1, 0 or 1")
-    return Genome(jnp.asarray(w), jnp.asarray(i))
+    lead = w.shape[:1] if batch else ()
+    if w.shape != (*lead, num, num) or i.shape != (*lead, num, 4):
+        need = f"({'K, ' * batch}{num}, {num}) and ({'K, ' * batch}{num}, 4)"
+        raise MtranError(f"genome: shapes {w.shape} and {i.shape} do not fit {num} CPGs (need {need})")
+    with np.errstate(over="ignore"):  # a value past float32's range becomes inf: refused below
+        f32 = i.astype(np.float32)
+    for name, x, what, bad in (
+        ("weights", w, "must be -1, 0 or 1", ~np.isin(w, (-1, 0, 1))),
+        ("weights", w, "must be 0: a CPG does not connect to itself", (w != 0) & np.eye(num, dtype=bool)),
+        ("init", i, "not a finite float32", ~np.isfinite(f32)),
+    ):
+        if bad.any():
+            at = tuple(int(k) for k in np.argwhere(bad)[0])
+            raise MtranError(f"genome: {name}{''.join(f'[{k}]' for k in at)} = {x[at]:g}: {what}")
+    return Genome(jnp.asarray(w.astype(np.int8)), jnp.asarray(f32))

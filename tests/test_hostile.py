@@ -342,3 +342,26 @@ def test_the_api_takes_part_of_a_tree_and_refuses_a_malformed_one(tmp_path):
         with pytest.raises(MtranError, match=re.escape(said)):
             runner.evolve("two_module", tmp_path / "r", bad)
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.parametrize(
+    "weights, init, said",
+    [
+        ([[0, 0.5], [1, 0]], [[0.0] * 4] * 2, "weights[0][1] = 0.5: must be -1, 0 or 1"),  # an int8 cast made it 0
+        ([[0, 300], [1, 0]], [[0.0] * 4] * 2, "weights[0][1] = 300: must be -1, 0 or 1"),  # and this an overflow
+        ([[0, 1], [1, -1]], [[0.0] * 4] * 2, "weights[1][1] = -1: must be 0: a CPG does not connect to itself"),
+        ([[0, 1], [1, 0]], [[0.0] * 4, [0.0, 0.0, 1e39, 0.0]], "init[1][2] = 1e+39: not a finite float32"),
+        ([[0, 1], [1, 0]], [[0.0] * 4], "shapes (2, 2) and (1, 4) do not fit 2 CPGs"),
+    ],
+)
+def test_a_genome_file_is_checked_entry_by_entry(weights, init, said):
+    from mtran_jax import genome
+
+    with pytest.raises(MtranError, match=re.escape(said)):
+        genome.from_json({"weights": weights, "init": init}, 2)
+    with pytest.raises(
+        MtranError, match=r"genome: (weights|init)\[0\]|shapes \(1, 2, 2\)"
+    ):  # a genomes.json: K of them
+        genome.from_json({"weights": [weights], "init": [init]}, 2, batch=True)
+    g = genome.from_json({"weights": [[0, 1], [-1, 0]], "init": [[0.5, 0, 0, 0.25]] * 2}, 2)
+    assert g.weights.dtype == np.int8 and g.init.dtype == np.float32 and int(g.weights[1, 0]) == -1
