@@ -17,13 +17,13 @@ import json
 import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import backends, evolve
+from mtran_jax import backends, evolve, runner
 from mtran_jax.bench import host_info, run_settings
 from mtran_jax.cli import Parser, at_least, script
 
 
 def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
-    r = evolve(config, None, cfg, seeds=seeds, backend=backend, outputs=False)
+    r = runner.finished(evolve(config, None, cfg, seeds=seeds, backend=backend, outputs=False))
     secs = [h["seconds"] for h in r.history[0]]
     steady = float(np.median(secs[1:])) if len(secs) > 1 else float(secs[0])
     return {"seeds": len(seeds), "first_generation_s": secs[0], "steady_s_per_generation": steady, "seconds": secs}

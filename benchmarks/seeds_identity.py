@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import backends, evolve
+from mtran_jax import backends, evolve, runner
 from mtran_jax.bench import run_settings
 from mtran_jax.cli import Parser, script
 
@@ -30,10 +30,11 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     cfg = run_settings(args.population, args.generations, args.seconds)
-    batch = evolve(args.config, None, cfg, seeds=args.seeds, backend=args.backend, outputs=False)
+    batch = runner.finished(evolve(args.config, None, cfg, seeds=args.seeds, backend=args.backend, outputs=False))
     rows = []
     for k, seed in enumerate(args.seeds):
-        alone = evolve(args.config, None, cfg, seeds=[seed], backend=args.backend, outputs=False).history[0]
+        alone = runner.finished(evolve(args.config, None, cfg, seeds=[seed], backend=args.backend, outputs=False))
+        alone = alone.history[0]
         pairs = list(zip(batch.history[k], alone, strict=True))
         rel = max(abs(a[f] - b[f]) / max(1.0, abs(b[f])) for a, b in pairs for f in FIELDS)
         same = all(a[f] == b[f] for a, b in pairs for f in FIELDS)

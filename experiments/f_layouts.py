@@ -83,7 +83,9 @@ def main(argv=None):
         path = args.out / f"{name}.json"
         path.write_text(json.dumps(morphology.read(data) if isinstance(data, str) else data, indent=1))
         morph = morphology.load(str(path))
-        r = evolve(str(path), args.out / name, cfg, seeds=seeds, backend=runner.pick_backend(args.backend), force=True)
+        r = runner.finished(
+            evolve(str(path), args.out / name, cfg, seeds=seeds, backend=runner.pick_backend(args.backend), force=True)
+        )
         bests = [max(h, key=lambda x: x["best"]) for h in r.history]
         i = int(np.argmax([b["best"] for b in bests]))
         rows.append(

@@ -93,9 +93,10 @@ def main(argv=None):
             return
         if (folder / "config.json").exists() and not args.fresh:
             given = None if args.backend == "auto" else backend  # auto: the backend the run was started on
-            r = evolve(resume=folder, cfg=cfg, backend=given, outputs=False, time_limit=left)
+            r = evolve(resume=folder, cfg=cfg, seeds=seeds, backend=given, outputs=False, time_limit=left)
         else:
             r = evolve(name, folder, cfg, seeds=seeds, backend=backend, force=True, outputs=False, time_limit=left)
+        runner.finished(r)
         if any(s.startswith("time limit") for s in r.stopped):
             done = min(len(h) for h in r.history)
             print(f"{name}: time limit at generation {done} of {args.generations}; run the same command to go on")

@@ -38,7 +38,9 @@ def main(argv=None):
     for label, pairs in VARIANTS.items():
         cfg = settings.override(settings.load(args.settings), {**base, **pairs})
         name = label.split()[0]
-        r = evolve(args.config, args.out / name, cfg, seeds=seeds, backend=args.backend, force=True, outputs=False)
+        r = runner.finished(
+            evolve(args.config, args.out / name, cfg, seeds=seeds, backend=args.backend, force=True, outputs=False)
+        )
         best = [b["fitness"] for b in r.best]
         speeds = [100 * max(h, key=lambda x: x["best"])["speed"] for h in r.history]
         rows.append(

@@ -95,10 +95,11 @@ def evolved(config: str, k: int, args, base) -> list[dict]:
     folder = args.out / config / f"K{k}"
     seeds = parse_seeds(args.seeds)
     if (folder / "config.json").exists():
-        r = runner.evolve(resume=folder, cfg=cfg, outputs=False)
+        r = runner.evolve(resume=folder, cfg=cfg, seeds=seeds, outputs=False)
     else:
         r = runner.evolve(config, folder, cfg, seeds=seeds, backend=args.backend, force=True, outputs=False)
     rows = []
+    runner.finished(r)
     for s, best, hist in zip(seeds, r.best, r.history, strict=True):
         per = [h["seconds"] for h in hist[1:]] or [h["seconds"] for h in hist]
         rows.append(

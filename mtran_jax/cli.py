@@ -22,7 +22,11 @@ PAPER = {"ga.population": 150, "ga.generations": 150, "episode.seconds": 15.0}
 
 class Parser(argparse.ArgumentParser):
     """argparse whose errors are one line, with a suggestion for a misspelt option (among the options of
-    the subcommand given) or the subcommand an option belongs to."""
+    the subcommand given) or the subcommand an option belongs to. No abbreviations: ``--set`` given to a
+    script that has only ``--settings`` is an unknown option, not a settings file named 'KEY=VALUE'."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **{"allow_abbrev": False, **kwargs})
 
     def parse_known_args(self, args=None, namespace=None):
         self.given = list(sys.argv[1:] if args is None else args)
@@ -39,9 +43,13 @@ class Parser(argparse.ArgumentParser):
             given = next((a for a in getattr(self, "given", []) if a in subs), None)
             options = {n: [o for b in p._actions for o in b.option_strings] for n, p in subs.items()}
             owners = [n for n, o in options.items() if bad in o and n != given]
-            close = difflib.get_close_matches(bad, opts + options.get(given, sum(options.values(), [])), 1, 0.7)
+            known = opts + options.get(given, sum(options.values(), []))
+            longer = sorted({o for o in known if o.startswith(bad) and len(bad) > 2})
+            close = difflib.get_close_matches(bad, known, 1, 0.7)
             if given and owners and bad not in options[given]:
                 hint = f" ({bad} is an option of mtran {owners[0]}, not of mtran {given})"
+            elif longer:  # an abbreviation: options are given in full
+                hint = f" (did you mean {' or '.join(longer)}? options are not abbreviated)"
             elif close and close[0] != bad:
                 hint = f" (did you mean {close[0]}?)"
         self.exit(2, f"{self.prog}: error: {message}{hint}\n")
@@ -76,8 +84,8 @@ def script(main) -> None:
             raise
         print(f"{prog}: error: {file_error(e)}", file=sys.stderr)
         raise SystemExit(2) from None
-    except KeyboardInterrupt:
-        print(f"{prog}: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as e:  # Ctrl-C, or a run that a signal stopped (runner.finished says where)
+        print(f"{prog}: interrupted{f': {e}' if str(e) else ''}", file=sys.stderr)
         raise SystemExit(130) from None
 
 

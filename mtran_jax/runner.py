@@ -51,6 +51,15 @@ class Result:
     interrupted_at: int | None = None  # the generation a signal stopped the run at (checkpointed there)
 
 
+def finished(r: Result) -> Result:
+    """``r``; for a run a signal stopped (checkpointed, its ``best`` empty) a KeyboardInterrupt saying
+    where it stands, so that a script built on ``evolve`` stops there rather than reading a partial run."""
+    if r.interrupted_at is not None:
+        where = f", checkpointed in {r.out}: the same command goes on" if r.out is not None else ""
+        raise KeyboardInterrupt(f"stopped by a signal at generation {r.interrupted_at}{where}")
+    return r
+
+
 def pool_sizes(backend: str, mjm, cfg: S.Settings):
     """warp's contact and constraint-row sizes from the settings (0: from the structure); None else."""
     if backend != "warp":

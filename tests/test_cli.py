@@ -21,6 +21,7 @@ THREAD_BEST = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__fil
 BAD = [
     (["validate", "no_such_thing"], "no such file and no preset"),
     (["evolve", "two_module", "--popultion", "5"], "did you mean --population"),
+    (["evolve", "two_module", "--pop", "5"], "--pop 5 (did you mean --population? options are not abbreviated)"),
     (["evolve", "two_module", "--width", "5"], "--width is an option of mtran show, not of mtran evolve"),
     (["evolve", "two_module", "--set", "ga.sratee=0.3"], "unknown setting 'ga.sratee' (did you mean ga.s_rate"),
     (["evolve", "two_module", "--set", "ga.s_rate=-0.5"], "ga.s_rate: must be in (0, 1)"),
@@ -75,6 +76,7 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
     (["experiments/gait_analysis.py", "--best", "mtran_jax/gaits/four_legged.json"], "not a best.json"),
     (["benchmarks/seeds_batch.py", "--seeds", "0"], "argument --seeds: must be at least 1, got 0"),
     (["experiments/basic_cpg.py", "--out", "README.md"], "README.md: a file, not a folder"),  # any file error
+    (["experiments/transfer.py", "--set", "a=1"], "--set a=1 (did you mean --settings?"),  # not a file 'a=1'
 ]
 
 
@@ -336,3 +338,15 @@ def test_resuming_past_a_damaged_checkpoint_is_quiet(tmp_path):
     assert rc == 0 and "Traceback" not in err, err
     assert "checkpoint 3" in err and "damaged" in err and "resumed" in err and "at generation 2" in err
     assert json.loads(out.splitlines()[-1])["seed"] == 0
+
+
+def test_a_script_stops_where_a_signal_stopped_its_run(tmp_path, capsys):
+    from mtran_jax import cli, runner
+
+    stopped = runner.Result(tmp_path, [[{}]], [], ["signal at generation 3"], interrupted_at=3)
+    with pytest.raises(SystemExit) as e:  # not a traceback from its empty best, nor a partial table
+        cli.script(lambda: runner.finished(stopped))
+    said = f"interrupted: stopped by a signal at generation 3, checkpointed in {tmp_path}: the same command goes on"
+    assert e.value.code == 130 and said in capsys.readouterr().err
+    done = runner.Result(None, [], [], [])
+    assert runner.finished(done) is done
