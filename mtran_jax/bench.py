@@ -32,7 +32,7 @@ import jax
 import mujoco
 import numpy as np
 
-from . import _env, backends, cpu_backend, episode, fidelity, genome, mjcf, morphology, runner, settings
+from . import _env, backends, cpu_backend, episode, fidelity, genome, memory, mjcf, morphology, runner, settings
 from .cli import Parser, at_least
 from .errors import MtranError
 
@@ -238,10 +238,15 @@ def main(argv=None) -> dict:
                 json.dump(result, f, indent=1)
 
     save()  # an --out that cannot be written fails now, not after the timing
+    pops = sorted(set(args.pops) | set(args.cpu_pops or []))
+    for config in args.configs:  # every population checked before any timing
+        memory.check_batch(
+            morphology.load(config).num, cfg, pops[-1], f"population {pops[-1]} ({config})", "time fewer"
+        )
     for config in args.configs:
         morph, mjm, ep = setup(config, cfg)
         steps_per = ep.n_ctrl * ep.n_sub
-        for n in sorted(set(args.pops) | set(args.cpu_pops or [])):
+        for n in pops:
             pop = genome.population(jax.random.key(n), n, morph.num, cfg)
             row = {"config": config, "modules": len(morph.modules), "population": n}
             row |= _gpu_rows(args, mjm, ep, pop, cfg, n, steps_per) | _cpu_rows(args, mjm, ep, pop, n, steps_per)

@@ -38,14 +38,19 @@ def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
     """Refuse a population whose host arrays would not fit in this machine's memory (the estimate
     and the memory in the message)."""
     key, pop = population(cfg, optimizer)
-    n = pop * runs
+    check_batch(num, cfg, pop * runs, f"setting {key}", f"lower {key} (or the number of seeds)")
+
+
+def check_batch(num: int, cfg: Settings, n: int, what: str, fix: str) -> None:
+    """Refuse ``n`` episodes of ``num`` CPGs at once where their host arrays would not fit; ``what``
+    names the input that asked for them, ``fix`` says what to change."""
     one, have = host_bytes_per_individual(num, cfg), physical_bytes()
     need = n * one
     if have is not None and need > 0.8 * have:
         _episode_fits("one episode", one, cfg["episode"]["seconds"])  # one alone too long: not the population
         raise MtranError(
-            f"setting {key}: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
-            f"this machine has {have / 2**30:,.1f} GiB: lower {key} (or the number of seeds)"
+            f"{what}: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
+            f"this machine has {have / 2**30:,.1f} GiB: {fix}"
         )
 
 

@@ -21,6 +21,10 @@ THREAD_BEST = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__fil
 BAD = [
     (["validate", "no_such_thing"], "no such file and no preset"),
     (["evolve", "two_module", "--popultion", "5"], "did you mean --population"),
+    (
+        ["bench", "--no-mjx", "--pops", "10000000000"],
+        "population 10000000000 (four_legged): 10,000,000,000 individuals",
+    ),
     (["evolve", "two_module", "--pop", "5"], "--pop 5 (did you mean --population? options are not abbreviated)"),
     (["evolve", "two_module", "--width", "5"], "--width is an option of mtran show, not of mtran evolve"),
     (["evolve", "two_module", "--set", "ga.sratee=0.3"], "unknown setting 'ga.sratee' (did you mean ga.s_rate"),
