@@ -61,7 +61,9 @@ def main(argv=None) -> dict:
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/fig5_fit"))
     ap.add_argument("--params", nargs="+", default=list(identify.PARAMS), choices=list(identify.PARAMS))
-    ap.add_argument("--rounds", nargs="+", type=at_least(1), default=[96, 48, 48], help="parameter sets per round")
+    ap.add_argument(
+        "--rounds", nargs="+", type=at_least(1), default=[96, 48, 48], repeats=True, help="parameter sets per round"
+    )
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--prior-weight", type=float, default=0.01)

@@ -23,14 +23,27 @@ PAPER = {"ga.population": 150, "ga.generations": 150, "episode.seconds": 15.0}
 class Parser(argparse.ArgumentParser):
     """argparse whose errors are one line, with a suggestion for a misspelt option (among the options of
     the subcommand given) or the subcommand an option belongs to. No abbreviations: ``--set`` given to a
-    script that has only ``--settings`` is an unknown option, not a settings file named 'KEY=VALUE'."""
+    script that has only ``--settings`` is an unknown option, not a settings file named 'KEY=VALUE'.
+    A value given twice to a list option is refused, unless it was added with ``repeats=True``."""
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **{"allow_abbrev": False, **kwargs})
 
+    def add_argument(self, *args, repeats: bool = False, **kwargs):
+        action = super().add_argument(*args, **kwargs)
+        action.repeats = repeats
+        return action
+
     def parse_known_args(self, args=None, namespace=None):
         self.given = list(sys.argv[1:] if args is None else args)
-        return super().parse_known_args(args, namespace)
+        ns, extra = super().parse_known_args(args, namespace)
+        for a in self._actions:  # `--configs wheel wheel` would run or tabulate the wheel twice
+            v = getattr(ns, a.dest, None)
+            if a.nargs in ("+", "*") and not getattr(a, "repeats", False) and isinstance(v, list):
+                twice = [x for i, x in enumerate(v) if x in v[:i]]
+                if twice:
+                    self.error(f"argument {'/'.join(a.option_strings) or a.dest}: {twice[0]} given twice")
+        return ns, extra
 
     def error(self, message: str):
         hint = ""
