@@ -130,6 +130,9 @@ def _settings(args, base=None):
         v = getattr(args, opt, None)
         if v is not None:
             pairs[key] = v
+            both = [p for p in args.set or [] if p.split("=", 1)[0].strip() == key]
+            if both:  # --set is applied last: it would win without a word
+                raise MtranError(f"--{opt} {v} and --set {both[0]} set the same setting: give one of them")
     cfg = S.override(cfg, pairs)
     return S.override(cfg, args.set or [])
 

@@ -25,6 +25,11 @@ BAD = [
         ["bench", "--no-mjx", "--pops", "10000000000"],
         "population 10000000000 (four_legged): 10,000,000,000 individuals",
     ),
+    (["evolve", "two_module", "--population", "8", "--set", "ga.population=10"], "--population 8 and --set ga.popu"),
+    (
+        ["simulate", "two_module", "--terrain", "uneven", "--set", "physics.terrain=slippery", "--out", "/tmp/s"],
+        "--terrain uneven and --set physics.terrain=slippery set the same setting: give one of them",
+    ),  # fmt: skip
     (["evolve", "two_module", "--pop", "5"], "--pop 5 (did you mean --population? options are not abbreviated)"),
     (["evolve", "two_module", "--width", "5"], "--width is an option of mtran show, not of mtran evolve"),
     (["evolve", "two_module", "--set", "ga.sratee=0.3"], "unknown setting 'ga.sratee' (did you mean ga.s_rate"),
