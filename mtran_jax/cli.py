@@ -380,6 +380,8 @@ def _new_run(args, log):
 
     if args.seed is not None and args.seeds is not None:
         raise MtranError(f"give --seed or --seeds, not both (--seeds {args.seed} is one run of seed {args.seed})")
+    if args.seeds is not None and any(p.split("=", 1)[0].strip() == "run.seed" for p in args.set or []):
+        raise MtranError("give --set run.seed or --seeds, not both (--seeds gives every run its seed)")
     config = DEFAULT_JOB["config"] if args.config is None else args.config
     if args.config is None:
         if args.population is None and not args.paper:
