@@ -236,6 +236,22 @@ def cmd_export(args) -> int:
 
 
 def _read_genome_file(path: str) -> dict:
+    """A --genome file; a run folder stands for its best.json. A batch of seeds keeps one per seed:
+    the message names the best of them."""
+    folder = Path(path) if Path(path).is_dir() else Path(path).parent if Path(path).name == "best.json" else None
+    if (
+        folder is not None
+        and not (folder / "best.json").is_file()
+        and (seeds := sorted(folder.glob("seed_*/best.json")))
+    ):
+        fit = {f: read_json(f).get("fitness", float("-inf")) for f in seeds}
+        best = max(fit, key=fit.get)
+        raise MtranError(
+            f"--genome {path}: {folder} is a batch of {len(seeds)} seeds, one best.json each: give one, "
+            f"e.g. the best, {best} (fitness {fit[best]:.4g})"
+        )
+    if folder is not None and Path(path).is_dir():
+        path = str(folder / "best.json")
     try:
         data = read_json(path)
     except MtranError as e:
@@ -562,7 +578,9 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="one episode: metrics, trajectory, plot, video")
     p.add_argument("config", nargs="?", help="preset or file (default: the structure a --genome best.json names)")
     p.add_argument(
-        "--genome", metavar="FILE", help="a genome JSON or a run's best.json (replayed under its run's settings)"
+        "--genome",
+        metavar="FILE",
+        help="a genome JSON, a run's best.json or its folder (replayed under its run's settings)",
     )
     p.add_argument("--seed", type=int, help="random genome seed (without --genome)")
     p.add_argument("--seconds", type=float)

@@ -361,3 +361,18 @@ def test_a_script_stops_where_a_signal_stopped_its_run(tmp_path, capsys):
     assert e.value.code == 130 and said in capsys.readouterr().err
     done = runner.Result(None, [], [], [])
     assert runner.finished(done) is done
+
+
+def test_simulate_takes_a_run_folder_and_names_a_batch_s_best_seed(tmp_path, capsys):
+    from mtran_jax import cli
+
+    for seed, fit in ((0, 1.5), (1, 7.25)):
+        (tmp_path / f"seed_{seed}").mkdir()
+        (tmp_path / f"seed_{seed}" / "best.json").write_text(json.dumps({"fitness": fit}))
+    for given in (tmp_path, tmp_path / "best.json"):  # a batch keeps no best.json of its own
+        assert cli.main(["simulate", "--genome", str(given), "--out", str(tmp_path / "s")]) == 2
+        said = capsys.readouterr().err
+        assert (
+            f"is a batch of 2 seeds, one best.json each: give one, e.g. the best, {tmp_path}/seed_1/best.json" in said
+        )
+    assert cli._read_genome_file(str(tmp_path / "seed_0")) == {"fitness": 1.5}  # a run folder: its best.json
