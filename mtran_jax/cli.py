@@ -236,22 +236,9 @@ def cmd_export(args) -> int:
 
 
 def _read_genome_file(path: str) -> dict:
-    """A --genome file; a run folder stands for its best.json. A batch of seeds keeps one per seed:
-    the message names the best of them."""
-    folder = Path(path) if Path(path).is_dir() else Path(path).parent if Path(path).name == "best.json" else None
-    if (
-        folder is not None
-        and not (folder / "best.json").is_file()
-        and (seeds := sorted(folder.glob("seed_*/best.json")))
-    ):
-        fit = {f: read_json(f).get("fitness", float("-inf")) for f in seeds}
-        best = max(fit, key=fit.get)
-        raise MtranError(
-            f"--genome {path}: {folder} is a batch of {len(seeds)} seeds, one best.json each: give one, "
-            f"e.g. the best, {best} (fitness {fit[best]:.4g})"
-        )
-    if folder is not None and Path(path).is_dir():
-        path = str(folder / "best.json")
+    from .runfolder import best_file
+
+    path = best_file(path, "--genome ")
     try:
         data = read_json(path)
     except MtranError as e:

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import episode, genome, mjcf, morphology, runner
+from . import episode, genome, mjcf, morphology, runfolder, runner
 from .errors import MtranError, read_json
 
 RULE = 0.05  # a speed setting may move fitness or speed by at most 5% (the rule for a default)
@@ -24,7 +24,7 @@ JITTER = 1e-6  # relative change of the initial CPG states that measures a gait 
 def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.Morphology, dict, genome.Genome]:
     """(structure, the decoded file, genomes) of a genomes.json (physics_study) or a best.json; the
     file's "settings", where it has them, are the run's own."""
-    doc = read_json(path)
+    doc = read_json(runfolder.best_file(path))
     if not isinstance(doc, dict) or "configuration" not in doc or not ({"genome", "weights"} & set(doc)):
         raise MtranError(f"{path}: neither a best.json ('genome') nor a genomes.json ('weights', 'init')")
     c = doc["configuration"]

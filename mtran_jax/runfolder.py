@@ -10,7 +10,7 @@ import shutil
 import socket
 from pathlib import Path
 
-from .errors import MtranError
+from .errors import MtranError, read_json
 
 RUN_FILES = ("config.json", "metrics.jsonl", "best.json", "fitness.png", "gait.png", "playback.csv")
 RUN_FILES += ("best_gait.mp4", "best_gait.gif")
@@ -61,6 +61,27 @@ def write(path: Path, text: str, generation: int | None = None) -> None:
             else ""
         )
         raise MtranError(f"{path}: cannot write ({e.strerror or e}){where}") from None
+
+
+def best_file(path: str | Path, said: str = "") -> str:
+    """``path``, or for a run folder its best.json. A batch of seeds keeps one per seed: a batch's
+    folder or its missing best.json is an MtranError naming the best of them (``said``: the option)."""
+    p = Path(path)
+    folder = p if p.is_dir() else p.parent if p.name == "best.json" and not p.exists() else None
+    if folder is None:
+        return str(path)
+    if (folder / "best.json").is_file():
+        return str(folder / "best.json")
+    if seeds := sorted(folder.glob("seed_*/best.json")):
+        fit = {
+            f: d.get("fitness", float("-inf")) if isinstance(d := read_json(f), dict) else float("-inf") for f in seeds
+        }
+        best = max(fit, key=fit.get)
+        raise MtranError(
+            f"{said}{path}: {folder} is a batch of {len(seeds)} seeds, one best.json each: give one, "
+            f"e.g. the best, {best} (fitness {fit[best]:.4g})"
+        )
+    return str(path)
 
 
 def not_a_run(out: Path) -> str | None:

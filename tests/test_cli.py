@@ -376,3 +376,7 @@ def test_simulate_takes_a_run_folder_and_names_a_batch_s_best_seed(tmp_path, cap
             f"is a batch of 2 seeds, one best.json each: give one, e.g. the best, {tmp_path}/seed_1/best.json" in said
         )
     assert cli._read_genome_file(str(tmp_path / "seed_0")) == {"fitness": 1.5}  # a run folder: its best.json
+    from mtran_jax import fidelity
+
+    with pytest.raises(cli.MtranError, match="is a batch of 2 seeds"):  # the scripts' --best, the same rule
+        fidelity.load_genomes(tmp_path)
