@@ -110,6 +110,11 @@ def file_error(e: OSError) -> str:
     return f"{str(e.filename)[:200]}: {e.strerror or e}"
 
 
+def _set_keys(args) -> dict[str, str]:
+    """The keys the --set pairs name: key -> its pair."""
+    return {p.split("=", 1)[0].strip(): p for p in getattr(args, "set", None) or []}
+
+
 def _settings(args, base=None):
     from . import settings as S
 
@@ -130,9 +135,8 @@ def _settings(args, base=None):
         v = getattr(args, opt, None)
         if v is not None:
             pairs[key] = v
-            both = [p for p in args.set or [] if p.split("=", 1)[0].strip() == key]
-            if both:  # --set is applied last: it would win without a word
-                raise MtranError(f"--{opt} {v} and --set {both[0]} set the same setting: give one of them")
+            if key in _set_keys(args):  # --set is applied last: it would win without a word
+                raise MtranError(f"--{opt} {v} and --set {_set_keys(args)[key]} set the same setting: give one of them")
     cfg = S.override(cfg, pairs)
     return S.override(cfg, args.set or [])
 
@@ -383,7 +387,7 @@ def _new_run(args, log):
 
     if args.seed is not None and args.seeds is not None:
         raise MtranError(f"give --seed or --seeds, not both (--seeds {args.seed} is one run of seed {args.seed})")
-    if args.seeds is not None and any(p.split("=", 1)[0].strip() == "run.seed" for p in args.set or []):
+    if args.seeds is not None and "run.seed" in _set_keys(args):
         raise MtranError("give --set run.seed or --seeds, not both (--seeds gives every run its seed)")
     config = DEFAULT_JOB["config"] if args.config is None else args.config
     if args.config is None:
