@@ -84,17 +84,21 @@ def best_file(path: str | Path, said: str = "") -> str:
     return str(path)
 
 
-def not_a_run(out: Path) -> str | None:
-    """Why ``out`` holds no run's config.json (None: it holds one, with the keys a run writes)."""
+def not_a_run(out: Path, keys: set[str] = _CONFIG_KEYS) -> str | None:
+    """Why ``out`` holds no run's config.json (None: it holds one, with the ``keys`` a run writes)."""
     try:
         doc = json.loads((out / "config.json").read_text())
     except FileNotFoundError:
+        if out.name.startswith("seed_") and is_run(out.parent):  # a seed of a --seeds batch
+            return f"one seed of the batch {out.parent}, which holds the run (give that folder)"
         return "not a run folder (no config.json)"
+    except NotADirectoryError:
+        return "a file, not a run folder"
     except OSError as e:
         return f"config.json: cannot read ({e.strerror or e})"
     except ValueError as e:
         return f"config.json is damaged (not JSON: {str(e).splitlines()[0]})"
-    missing = sorted(_CONFIG_KEYS - set(doc)) if isinstance(doc, dict) else sorted(_CONFIG_KEYS)
+    missing = sorted(keys - set(doc)) if isinstance(doc, dict) else sorted(keys)
     return f"config.json is not one a run wrote (no {', '.join(missing)})" if missing else None
 
 

@@ -68,9 +68,9 @@ def load(path: str | Path) -> Run:
     from . import checkpoint, loop
 
     path = Path(path)
+    if why := runfolder.not_a_run(path, {"configuration", "settings", "seeds"}):  # older runs: no optimizer
+        raise MtranError(f"{path}: {why}")
     frozen = read_json(path / "config.json")
-    if not isinstance(frozen, dict) or not {"configuration", "settings", "seeds"} <= set(frozen):
-        raise MtranError(f"{path / 'config.json'}: not a run's config.json")
     cfg = S.load(saved=frozen["settings"], source=str(path / "config.json"))
     morph = morphology.parse(frozen["configuration"], str(path / "config.json"))
     seeds, opt_name = list(frozen["seeds"]), frozen.get("optimizer", "ga")

@@ -177,10 +177,12 @@ def test_two_seed_batch_equals_single_runs_on_cpu(tmp_path):
     pop = run.population(1)
     assert pop.weights.shape == (8, 4, 4) and pop.init.shape == (8, 4, 4)
     assert run.settings["ga"]["population"] == 8 and run.state.key.shape == (2, 2)
-    with pytest.raises(MtranError, match="not a run's config.json"):
+    with pytest.raises(MtranError, match="config.json is not one a run wrote"):
         (tmp_path / "x").mkdir()
         (tmp_path / "x" / "config.json").write_text("[]")
         runs.load(tmp_path / "x")
+    with pytest.raises(MtranError, match=f"one seed of the batch {tmp_path / 'b'}, which holds the run"):
+        runs.load(tmp_path / "b" / "seed_1")
 
 
 def test_outputs_of_a_finished_run(tmp_path):
