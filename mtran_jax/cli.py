@@ -232,9 +232,12 @@ def cmd_export(args) -> int:
     xml = mjcf.build_xml(morph, _settings(args))
     mjcf.check_loops(__import__("mujoco").MjModel.from_xml_string(xml), morph)
     try:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)  # as every other --out
         Path(args.out).write_text(xml)
+    except FileExistsError as e:  # a folder on the way is a file
+        raise MtranError(f"--out {file_error(e)}") from None
     except OSError as e:
-        raise MtranError(f"--out {args.out}: cannot write ({e.strerror})") from None
+        raise MtranError(f"--out {args.out}: cannot write ({e.strerror or e})") from None
     print(f"MJCF: {args.out}")
     return 0
 
