@@ -20,7 +20,7 @@ import numpy as np
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, genome, settings
 from mtran_jax.bench import host_info, setup
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, output_file, script
 
 
 def main(argv=None) -> dict:
@@ -55,7 +55,7 @@ def main(argv=None) -> dict:
     }
     print(json.dumps(doc), flush=True)
     if args.out:
-        with open(args.out, "w") as f:
+        with open(output_file(args.out), "w") as f:
             json.dump(doc | {"fitness": second.tolist()}, f, indent=1)
     return doc
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, output_file, script
 from mtran_jax.errors import read_json
 
 
@@ -43,7 +43,7 @@ def main(argv=None):
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(args.out)
+    fig.savefig(output_file(args.out))
     plt.close(fig)
 
 

@@ -19,7 +19,7 @@ import numpy as np
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, evolve, runner
 from mtran_jax.bench import host_info, run_settings
-from mtran_jax.cli import Parser, at_least, script
+from mtran_jax.cli import Parser, at_least, output_file, script
 
 
 def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
@@ -57,7 +57,7 @@ def main(argv=None) -> dict:
     }
     print(json.dumps({k: v for k, v in result.items() if k != "host"}), flush=True)
     if args.out:
-        with open(args.out, "w") as f:
+        with open(output_file(args.out), "w") as f:
             json.dump(result, f, indent=1)
     return result
 

@@ -14,7 +14,7 @@ import json
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, evolve, runner
 from mtran_jax.bench import run_settings
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, output_file, script
 
 FIELDS = ("best", "mean", "length", "width", "loss", "frequency")
 
@@ -42,7 +42,7 @@ def main(argv=None) -> dict:
         print(json.dumps(rows[-1]), flush=True)
     doc = {"config": args.config, "backend": args.backend, "settings": vars(args), "rows": rows}
     if args.out:
-        with open(args.out, "w") as f:
+        with open(output_file(args.out), "w") as f:
             json.dump(doc, f, indent=1)
     return doc
 

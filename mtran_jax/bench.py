@@ -33,7 +33,7 @@ import mujoco
 import numpy as np
 
 from . import _env, backends, cpu_backend, episode, fidelity, genome, memory, mjcf, morphology, runner, settings
-from .cli import Parser, at_least
+from .cli import Parser, at_least, output_file
 from .errors import MtranError
 
 # the default gaits a lever must keep: the committed evolved gaits of (a), the thread and the wheel, 8 each
@@ -234,7 +234,7 @@ def main(argv=None) -> dict:
 
     def save():
         if args.out:
-            with open(args.out, "w") as f:
+            with open(output_file(args.out), "w") as f:
                 json.dump(result, f, indent=1)
 
     save()  # an --out that cannot be written fails now, not after the timing

@@ -110,6 +110,16 @@ def file_error(e: OSError) -> str:
     return f"{str(e.filename)[:200]}: {e.strerror or e}"
 
 
+def output_file(path: str | Path, option: str = "--out") -> Path:
+    """An output file's path, its folders made (as for every --out folder); one line where they cannot be."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise MtranError(f"{option} {file_error(e)}") from None
+    return path
+
+
 def _set_keys(args) -> dict[str, str]:
     """The keys the --set pairs name: key -> its pair."""
     return {p.split("=", 1)[0].strip(): p for p in getattr(args, "set", None) or []}
@@ -218,7 +228,7 @@ def cmd_show(args) -> int:
         from . import render
 
         try:
-            render.picture(m, mjcf.init_data(m).qpos, args.out, args.width, args.height)
+            render.picture(m, mjcf.init_data(m).qpos, output_file(args.out), args.width, args.height)
         except OSError as e:
             raise MtranError(f"--out {args.out}: cannot write ({e.strerror or e})") from None
         print(f"picture: {args.out}")
@@ -232,10 +242,7 @@ def cmd_export(args) -> int:
     xml = mjcf.build_xml(morph, _settings(args))
     mjcf.check_loops(__import__("mujoco").MjModel.from_xml_string(xml), morph)
     try:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)  # as every other --out
-        Path(args.out).write_text(xml)
-    except FileExistsError as e:  # a folder on the way is a file
-        raise MtranError(f"--out {file_error(e)}") from None
+        output_file(args.out).write_text(xml)
     except OSError as e:
         raise MtranError(f"--out {args.out}: cannot write ({e.strerror or e})") from None
     print(f"MJCF: {args.out}")

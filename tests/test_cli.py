@@ -143,6 +143,7 @@ def test_validate_show_export(tmp_path):
     xml = tmp_path / "m.xml"
     assert cli.main(["export-mjcf", "four_legged", "--out", str(xml)]) == 0
     assert cli.main(["export-mjcf", "two_module", "--out", str(tmp_path / "new" / "m.xml")]) == 0  # folders made
+    assert cli.main(["export-mjcf", "two_module", "--out", str(xml / "m.xml")]) == 2  # a file on the way
     assert mujoco.MjModel.from_xml_path(str(xml)).nu == 18
 
 
