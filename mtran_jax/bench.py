@@ -210,6 +210,16 @@ def _cpu_rows(args, mjm, ep, pop, n: int, steps_per: int) -> dict:
     return row
 
 
+def _populations(args, cfg) -> list[int]:
+    """The populations to time, the largest checked against the host's memory before any timing."""
+    pops = sorted(set(args.pops) | set(args.cpu_pops or []))
+    for config in args.configs:
+        memory.check_batch(
+            morphology.load(config).num, cfg, pops[-1], f"population {pops[-1]} ({config})", "time fewer"
+        )
+    return pops
+
+
 def main(argv=None) -> dict:
     args = _parser().parse_args(argv)
     if args.no_mjx and args.backends:
@@ -238,11 +248,7 @@ def main(argv=None) -> dict:
                 json.dump(result, f, indent=1)
 
     save()  # an --out that cannot be written fails now, not after the timing
-    pops = sorted(set(args.pops) | set(args.cpu_pops or []))
-    for config in args.configs:  # every population checked before any timing
-        memory.check_batch(
-            morphology.load(config).num, cfg, pops[-1], f"population {pops[-1]} ({config})", "time fewer"
-        )
+    pops = _populations(args, cfg)
     for config in args.configs:
         morph, mjm, ep = setup(config, cfg)
         steps_per = ep.n_ctrl * ep.n_sub

@@ -252,13 +252,13 @@ def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():
         (["--height", "16384", "--out", "p.png"], "--height 16384: must be 1 to 8192 pixels"),  # beyond GL's buffer
         (["--out", "picture"], "--out {d}/picture: name a picture file (.png, .jpg, ...), not no suffix"),
         (["--out", "p.xyz"], "--out {d}/p.xyz: name a picture file"),
-        (["--out", "missing/p.png"], "--out {d}/missing/p.png: cannot write"),
+        (["--out", "/proc/forbidden/p.png"], "--out /proc/forbidden: No such file or directory"),  # folders made
     ],
 )
 def test_a_picture_that_cannot_be_written_is_one_line(tmp_path, args, said, capsys):
     from mtran_jax import cli
 
-    args = [a if not a.endswith(("png", "xyz", "picture")) else str(tmp_path / a) for a in args]
+    args = [a if not a.endswith(("png", "xyz", "picture")) or a.startswith("/") else str(tmp_path / a) for a in args]
     assert cli.main(["show", "two_module", *args]) == 2
     err = capsys.readouterr().err.strip()
     assert said.format(d=tmp_path) in err and len(err.splitlines()) == 1 and not list(tmp_path.iterdir())
