@@ -38,6 +38,9 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
         process_id = process_id if process_id is not None else _int(env.get("JAX_PROCESS_ID"))
     except ValueError as e:
         raise MtranError(f"distributed run: {e}") from None
+    host, _, port = (coordinator or "").rpartition(":")
+    if coordinator is not None and not (host and port.isdigit() and 0 < int(port) < 65536):
+        raise MtranError(f"distributed run: coordinator {coordinator!r}: expected HOST:PORT (a port 1 to 65535)")
     if num_processes is not None and process_id is not None and not 0 <= process_id < num_processes:
         raise MtranError(f"distributed run: process id {process_id} is not in 0..{num_processes - 1}")
     try:

@@ -31,6 +31,10 @@ BAD = [
         "--terrain uneven and --set physics.terrain=slippery set the same setting: give one of them",
     ),  # fmt: skip
     (["evolve", "two_module", "--seeds", "0-1", "--set", "run.seed=3"], "give --set run.seed or --seeds, not both"),
+    (
+        ["evolve", "two_module", "--coordinator", "nohost", "--num-processes", "1", "--process-id", "0"],
+        "coordinator 'nohost': expected HOST:PORT (a port 1 to 65535)",
+    ),  # fmt: skip
     (["evolve", "two_module", "--pop", "5"], "--pop 5 (did you mean --population? options are not abbreviated)"),
     (["evolve", "two_module", "--width", "5"], "--width is an option of mtran show, not of mtran evolve"),
     (["evolve", "two_module", "--set", "ga.sratee=0.3"], "unknown setting 'ga.sratee' (did you mean ga.s_rate"),
