@@ -286,7 +286,7 @@ def _replay_structure(config, genome_file, own):
             raise MtranError("give a configuration (a preset or a file), or a --genome best.json (it names its own)")
         return morphology.parse(own, f"--genome {genome_file}: its configuration"), None
     morph = morphology.load(config)
-    if isinstance(own, dict) and morphology.layout(own) != morphology.layout(morphology.read(config)):
+    if isinstance(own, dict) and morphology.layout(own) != morphology.layout(morph):
         return morph, f"note: {genome_file} was evolved on {own.get('name', 'another structure')}; replayed on {config}"
     return morph, None
 

@@ -16,6 +16,7 @@ CPG index = 2*module + joint, joint 0 being the active block's.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from pathlib import Path
 from typing import Any
@@ -107,6 +108,19 @@ class Morphology:
 
     def lattice_rad(self) -> np.ndarray:
         return np.deg2rad(np.array([a for m in self.modules for a in m.lattice_angles], float))
+
+    def to_data(self) -> dict:
+        """The configuration as JSON data (``parse`` of it gives this Morphology again)."""
+        mods = [
+            {"name": m.name, "active": list(m.active), "passive": list(m.passive), "axis": list(m.axis),
+             "lattice_angles": list(m.lattice_angles), "posture": list(m.posture)}
+            for m in self.modules
+        ]  # fmt: skip
+        conns = [
+            {"active": self.modules[c.active].name, "passive": self.modules[c.passive].name} for c in self.connections
+        ]
+        doc = {"name": self.name, "description": self.description, "notes": self.notes, "modules": mods}
+        return doc | {"connections": conns} | ({"mirror": [list(p) for p in self.mirror]} if self.mirror else {})
 
 
 def _rot90(axis: tuple[int, int, int], deg: int, v: tuple[int, int, int]) -> tuple[int, ...]:
@@ -339,20 +353,33 @@ def preset_names() -> list[str]:
     return STRUCTURES.names()
 
 
-def load(config: str | Path | dict) -> Morphology:
+def load(config: str | Path | dict | Morphology) -> Morphology:
     """Loads a preset by name, a configuration file by path, or a configuration already decoded (the
     copy a run's config.json or best.json keeps)."""
+    if isinstance(config, Morphology):
+        return config
     if isinstance(config, dict):
         return parse(config, str(config.get("name", "configuration")))
     return parse(read(config), str(config))
 
 
-def layout(data: dict) -> dict:
-    """What of a decoded configuration makes the robot: all but its name, description and notes."""
-    return {k: v for k, v in data.items() if k not in ("name", "description", "notes")}
+def layout(config: str | Path | dict | Morphology) -> tuple:
+    """What of a configuration makes the robot (its modules, connections and mirror map; not its name,
+    description or notes), comparable however the configuration was given."""
+    m = load(config)
+    return m.modules, m.connections, m.mirror
 
 
-def read(config: str | Path) -> dict:
+def read(config: str | Path | dict | Morphology) -> dict:
     """The decoded JSON of a preset (by name: shipped or registered) or a configuration file (by path),
-    through the one reader (``errors.read_json``: UTF-8, size and depth limits)."""
+    through the one reader (``errors.read_json``: UTF-8, size and depth limits); decoded data or a
+    Morphology as they are."""
+    if isinstance(config, Morphology):
+        return config.to_data()
+    if isinstance(config, dict):
+        return copy.deepcopy(config)
+    if not isinstance(config, str | Path):
+        raise ConfigurationError(
+            f"a configuration is a preset name, a file, decoded JSON or a Morphology, not {type(config).__name__}"
+        )
     return STRUCTURES.load(config)

@@ -51,6 +51,11 @@ class Result:
     interrupted_at: int | None = None  # the generation a signal stopped the run at (checkpointed there)
 
 
+def _source(data: dict, config) -> str:
+    """What a configuration's errors name: its name, else its file or preset."""
+    return str(data.get("name", config if isinstance(config, str | Path) else "configuration"))
+
+
 def finished(r: Result) -> Result:
     """``r``; for a run a signal stopped (checkpointed, its ``best`` empty) a KeyboardInterrupt saying
     where it stands, so that a script built on ``evolve`` stops there rather than reading a partial run."""
@@ -203,7 +208,7 @@ def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, h
         cfg_new = S.complete(cfg)
     if generations is not None:
         cfg_new = S.override(cfg_new, {"ga.generations": generations})
-    if config is not None and morphology.layout(morphology.read(config)) != morphology.layout(frozen["configuration"]):
+    if config is not None and morphology.layout(config) != morphology.layout(frozen["configuration"]):
         raise MtranError(f"--resume {out}: the run was made with another configuration than {config}")
     new = _frozen(
         frozen["configuration"],
@@ -227,7 +232,7 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
     t = S.typed(cfg)
     seeds = S.check_seeds(seeds if seeds is not None else [t.run.seed])
     optimizer = optimizer or t.run.optimizer
-    morph = morphology.parse(config_data, str(config_data.get("name", config)))
+    morph = morphology.parse(config_data, _source(config_data, config))
     mjcf.check_depth(morph, mjcf.tree_root(morph, t.physics.root), t.physics.root)
     memory.check(morph.num, cfg, len(seeds), optimizer)
     if out is not None:
@@ -311,7 +316,7 @@ def _best(setup: Setup, loop: Loop) -> list[dict]:
 
 @_releasing
 def evolve(
-    config: str | Path | None = None,
+    config: str | Path | dict | morphology.Morphology | None = None,
     out: str | Path | None = None,
     cfg: S.Settings | str | None = None,
     seeds: list[int] | None = None,
@@ -328,7 +333,8 @@ def evolve(
     signals: callbacks.Signals | None = None,
     held: list | None = None,
 ) -> Result:
-    """Evolves CPG networks for a configuration; returns the histories and best genomes. ``cfg``:
+    """Evolves CPG networks for a configuration (a preset name, a file, decoded JSON or a
+    ``Morphology``); returns the histories and best genomes. ``cfg``:
     the settings, a whole tree, part of one (``{"ga": {"population": 40}}``, the rest the
     defaults) or a preset name or file. With ``resume`` the run in that folder continues from its last
     complete checkpoint (``generations`` may extend it); anything else that differs is refused. With
@@ -345,7 +351,7 @@ def evolve(
     else:
         setup = _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, held)
     cfg, seeds = setup.cfg, setup.seeds
-    morph = morphology.parse(setup.config_data, str(setup.config_data.get("name", config)))
+    morph = morphology.parse(setup.config_data, _source(setup.config_data, config))
     b = setup.backend
     log(f"mtran evolve: {morph.name}, backend {b} ({_where(b)}), {setup.optimizer}, output {setup.out}")
     signals.check()

@@ -105,10 +105,27 @@ def test_a_configuration_given_on_resume_is_compared_by_its_layout(tmp_path):
     evolve(str(path), tmp_path / "r", tiny(**{"ga.generations": 1}), backend="cpu", outputs=False)
     path.write_text(json.dumps(data | {"notes": "notes of a later version", "name": "renamed"}))
     assert len(evolve(str(path), resume=tmp_path / "r", generations=2, outputs=False).history[0]) == 2
+    robot = morphology.load("two_module")  # the same robot as a Morphology, and as its own data (all keys written)
+    assert morphology.parse(robot.to_data()) == robot and morphology.layout(robot.to_data()) == morphology.layout(path)
+    assert len(evolve(robot, resume=tmp_path / "r", generations=3, outputs=False).history[0]) == 3
     data["modules"][1]["posture"] = [10, 0]
     path.write_text(json.dumps(data))
     with pytest.raises(MtranError, match="the run was made with another configuration than"):
-        evolve(str(path), resume=tmp_path / "r", generations=3, outputs=False)
+        evolve(str(path), resume=tmp_path / "r", generations=4, outputs=False)
+
+
+def test_evolve_takes_a_morphology_or_decoded_json(tmp_path):
+    from mtran_jax import morphology
+
+    robot = morphology.load("two_module")
+    by_name = evolve("two_module", None, tiny(**{"ga.generations": 1}), backend="cpu", outputs=False)
+    for given in (robot, robot.to_data(), morphology.read("two_module")):
+        r = evolve(given, None, tiny(**{"ga.generations": 1}), backend="cpu", outputs=False)
+        assert r.best[0]["fitness"] == by_name.best[0]["fitness"]
+    with pytest.raises(MtranError, match="a configuration is a preset name, a file, decoded JSON or a Morphology"):
+        evolve(5, None, tiny(), backend="cpu")
+    for p in morphology.preset_names():  # every shipped structure survives its way through JSON
+        assert morphology.parse(json.loads(json.dumps(morphology.load(p).to_data()))) == morphology.load(p)
 
 
 def test_resume_without_a_usable_checkpoint_says_so(tmp_path):
