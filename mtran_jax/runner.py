@@ -333,17 +333,16 @@ def evolve(
     signals: callbacks.Signals | None = None,
     held: list | None = None,
 ) -> Result:
-    """Evolves CPG networks for a configuration (a preset name, a file, decoded JSON or a
-    ``Morphology``); returns the histories and best genomes. ``cfg``:
-    the settings, a whole tree, part of one (``{"ga": {"population": 40}}``, the rest the
-    defaults) or a preset name or file. With ``resume`` the run in that folder continues from its last
-    complete checkpoint (``generations`` may extend it); anything else that differs is refused. With
-    ``time_limit`` (seconds of wall time) the run stops, checkpointed, before a generation that would
-    end past it (the last generation's time is the estimate); resuming continues it.
-    SIGINT or SIGTERM stops it at the next generation boundary, checkpointed (``interrupted_at``), or
-    during start-up at the next safe point (KeyboardInterrupt); ``signals``: a handler the caller
-    installed earlier (the CLI, before JAX loads). ``held`` is the decorator's: the run folder's lock,
-    released however the run ends.
+    """Evolves CPG networks for a configuration (a preset name, a file, decoded JSON or a ``Morphology``);
+    returns the histories and best genomes. ``cfg``: the settings, a whole tree, part of one
+    (``{"ga": {"population": 40}}``, the rest the defaults) or a preset name or file. With ``resume`` the
+    run in that folder continues from its last complete checkpoint (``generations`` may extend it);
+    anything else that differs is refused. With ``time_limit`` (seconds of wall time) the run stops,
+    checkpointed, before a generation that would end past it (the last generation's time is the
+    estimate); resuming continues it. SIGINT or SIGTERM stops it at the next generation boundary,
+    checkpointed (``interrupted_at``; ``finished`` turns that into a KeyboardInterrupt), or during
+    start-up at the next safe point (KeyboardInterrupt); ``signals``: a handler the caller installed
+    earlier (the CLI, before JAX loads). ``held``: the decorator's lock of the run folder, always released.
     """
     started, log = time.time(), log or (lambda s: None)
     if resume is not None:
