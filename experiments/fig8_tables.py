@@ -25,6 +25,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, evolve, genome, runner, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
+from mtran_jax.errors import MtranError
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),
@@ -93,7 +94,10 @@ def main(argv=None):
             return
         if (folder / "config.json").exists() and not args.fresh:
             given = None if args.backend == "auto" else backend  # auto: the backend the run was started on
-            r = evolve(resume=folder, cfg=cfg, seeds=seeds, backend=given, outputs=False, time_limit=left)
+            try:
+                r = evolve(resume=folder, cfg=cfg, seeds=seeds, backend=given, outputs=False, time_limit=left)
+            except MtranError as e:
+                raise MtranError(f"{e} (--fresh starts it over)") from None
         else:
             r = evolve(name, folder, cfg, seeds=seeds, backend=backend, force=True, outputs=False, time_limit=left)
         runner.finished(r)
