@@ -320,7 +320,8 @@ def cmd_simulate(args) -> int:
         raise MtranError(f"--out {out}: cannot create ({e.strerror})") from None
     metrics, traj = simulate.run(mjm, ep, g)
     doc = {k: float(np.asarray(getattr(metrics, k))) for k in metrics._fields}
-    doc["speed_cm_s"] = analysis.speed_cm_s(traj.com, ep.seconds)
+    doc["speed_cm_s"] = analysis.speed_cm_s(traj.com, ep.seconds) if doc["valid"] else float("nan")
+    doc = {k: v if np.isfinite(v) else None for k, v in doc.items()}  # JSON has no NaN: a failed episode's terms
     (out / "metrics.json").write_text(json.dumps(doc, indent=1))
     names = morph.joint_names()
     header = [
@@ -340,6 +341,13 @@ def cmd_simulate(args) -> int:
 
         render.video(mjm, traj.qpos[::4], out / "video.mp4", fps=17)
     print(json.dumps(doc))
+    if not doc["valid"]:  # its files are written all the same: the trajectory shows where it went wrong
+        print(
+            "mtran simulate: error: the episode failed (non-finite physics, or past episode.com_height_limit or "
+            f"episode.speed_limit): fitness {doc['fitness']:g}; its trajectory is in {out}",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 

@@ -386,3 +386,13 @@ def test_simulate_takes_a_run_folder_and_names_a_batch_s_best_seed(tmp_path, cap
 
     with pytest.raises(cli.MtranError, match="is a batch of 2 seeds"):  # the scripts' --best, the same rule
         fidelity.load_genomes(tmp_path)
+
+
+def test_simulate_of_a_failed_episode_writes_its_files_and_exits_1(tmp_path):
+    out = tmp_path / "s"
+    args = ["simulate", "two_module", "--set", "episode.com_height_limit=0.001", "--seconds", "0.3", "--out", str(out)]
+    rc, stdout, err = mtran(*args, "--no-video")
+    assert rc == 1 and "mtran simulate: error: the episode failed" in err and "Traceback" not in err
+    doc = json.loads((out / "metrics.json").read_text(), parse_constant=pytest.fail)  # strict JSON: no NaN
+    assert doc["valid"] == 0.0 and doc["speed"] is None and doc["fitness"] == -1e6 and json.loads(stdout) == doc
+    assert (out / "trajectory.csv").exists()
