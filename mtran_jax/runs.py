@@ -35,7 +35,10 @@ class Run:
     warnings: list[str]  # damaged checkpoints skipped on the way
 
     def population(self, seed_index: int = 0) -> Genome:
-        """The optimizer's current population of one seed (the GA's: survivors first, best first)."""
+        """The optimizer's current population of one seed (the GA's: survivors first, best first);
+        ``seed_index`` counts the run's seeds from 0 (it is not the seed itself)."""
+        if not -len(self.seeds) <= seed_index < len(self.seeds):
+            raise MtranError(f"seed index {seed_index}: {self.path} has {len(self.seeds)} seed(s), {self.seeds}")
         if self.state is None:
             raise MtranError(f"{self.path}: no checkpoint, so no population")
         pop = getattr(self.state, "population", None)

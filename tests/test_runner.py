@@ -193,6 +193,8 @@ def test_two_seed_batch_equals_single_runs_on_cpu(tmp_path):
     assert np.array_equal(run.best_genomes.weights[1], both.best[1]["genome"].weights)
     pop = run.population(1)
     assert pop.weights.shape == (8, 4, 4) and pop.init.shape == (8, 4, 4)
+    with pytest.raises(MtranError, match=r"seed index 2: .* has 2 seed\(s\), \[0, 1\]"):
+        run.population(2)
     assert run.settings["ga"]["population"] == 8 and run.state.key.shape == (2, 2)
     with pytest.raises(MtranError, match="config.json is not one a run wrote"):
         (tmp_path / "x").mkdir()
