@@ -13,23 +13,28 @@ class ConfigurationError(MtranError):
     """An impossible or malformed module configuration."""
 
 
+class _KeyTwice(ValueError):
+    pass
+
+
 MAX_BYTES = 16 * 2**20  # a configuration, settings or genome file is far smaller
 MAX_DEPTH = 64  # nesting of JSON arrays and objects
 
 
 def decode_json(text_or_bytes, source: str, error=None):
-    """JSON from bytes or text: UTF-8 only, at most ``MAX_BYTES`` and ``MAX_DEPTH`` deep, no NaN or
-    Infinity, no integer of thousands of digits; anything else is ``error`` (default MtranError)
-    with one line naming ``source``."""
+    """JSON from bytes or text: UTF-8 only (a leading byte-order mark allowed), at most ``MAX_BYTES``
+    and ``MAX_DEPTH`` deep, no NaN or Infinity, no integer of thousands of digits, no key twice in one
+    object; anything else is ``error`` (default MtranError) with one line naming ``source``."""
     error = error or MtranError
     data = text_or_bytes
     if len(data) > MAX_BYTES:
         raise error(f"{source}: larger than {MAX_BYTES // 2**20} MiB")
     if isinstance(data, bytes):
         try:
-            data = data.decode("utf-8")
+            data = data.decode("utf-8-sig")  # as some editors save UTF-8
         except UnicodeDecodeError as e:
             raise error(f"{source}: not UTF-8 text (byte {e.start})") from None
+    data = data.removeprefix("\ufeff")
     depth = nest = 0
     for ch in data:  # bounded nesting before the recursive parser sees it (strings may hold brackets: an over-count)
         if ch in "[{":
@@ -43,8 +48,17 @@ def decode_json(text_or_bytes, source: str, error=None):
     def constant(name):
         raise ValueError(f"{name} is not a JSON number")
 
+    def unique(pairs):
+        keys = [k for k, _ in pairs]
+        twice = next((k for i, k in enumerate(keys) if k in keys[:i]), None)
+        if twice is not None:  # json keeps the last one without a word: a typo-sized fault
+            raise _KeyTwice(twice)
+        return dict(pairs)
+
     try:
-        return json.loads(data, parse_constant=constant)
+        return json.loads(data, parse_constant=constant, object_pairs_hook=unique)
+    except _KeyTwice as e:
+        raise error(f"{source}: key {str(e.args[0])[:60]!r} given twice in one object") from None
     except json.JSONDecodeError as e:
         raise error(f"{source}: not JSON ({e.msg} at line {e.lineno} column {e.colno})") from None
     except (ValueError, RecursionError) as e:  # NaN / Infinity, an integer past Python's digit limit

@@ -365,3 +365,14 @@ def test_a_genome_file_is_checked_entry_by_entry(weights, init, said):
         genome.from_json({"weights": [weights], "init": [init]}, 2, batch=True)
     g = genome.from_json({"weights": [[0, 1], [-1, 0]], "init": [[0.5, 0, 0, 0.25]] * 2}, 2)
     assert g.weights.dtype == np.int8 and g.init.dtype == np.float32 and int(g.weights[1, 0]) == -1
+
+
+def test_a_json_file_with_a_key_twice_is_refused_and_a_byte_order_mark_is_not(tmp_path):
+    robot = morphology.read("two_module")
+    path = tmp_path / "robot.json"
+    path.write_bytes(b"\xef\xbb\xbf" + json.dumps(robot).encode())  # UTF-8 as Notepad saves it
+    assert morphology.load(str(path)) == morphology.load("two_module")
+    text = json.dumps(robot).replace('"posture": [0, 0]', '"posture": [0, 0], "posture": [45, 0]', 1)
+    path.write_text(text)  # the second posture would win without a word
+    with pytest.raises(MtranError, match=re.escape(f"{path}: key 'posture' given twice in one object")):
+        morphology.load(str(path))
