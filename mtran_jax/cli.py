@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import difflib
 import json
+import math
 import re
 import sys
 from pathlib import Path
@@ -30,6 +31,8 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **{"allow_abbrev": False, **kwargs})
 
     def add_argument(self, *args, repeats: bool = False, **kwargs):
+        if kwargs.get("type") is float:  # every number option: nan and inf are refused where they are given
+            kwargs["type"] = finite
         action = super().add_argument(*args, **kwargs)
         action.repeats = repeats
         return action
@@ -66,6 +69,17 @@ class Parser(argparse.ArgumentParser):
             elif close and close[0] != bad:
                 hint = f" (did you mean {close[0]}?)"
         self.exit(2, f"{self.prog}: error: {message}{hint}\n")
+
+
+def finite(text: str) -> float:
+    """An argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
 
 
 def at_least(low: int):
