@@ -232,6 +232,8 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
     t = S.typed(cfg)
     seeds = S.check_seeds(seeds if seeds is not None else [t.run.seed])
     optimizer = optimizer or t.run.optimizer
+    if optimizer not in optimizers.OPTIMIZERS:
+        raise MtranError(f"optimizer {optimizer!r}: not one of {', '.join(optimizers.OPTIMIZERS)}")
     morph = morphology.parse(config_data, _source(config_data, config))
     mjcf.check_depth(morph, mjcf.tree_root(morph, t.physics.root), t.physics.root)
     memory.check(morph.num, cfg, len(seeds), optimizer)

@@ -124,6 +124,9 @@ def test_evolve_takes_a_morphology_or_decoded_json(tmp_path):
         assert r.best[0]["fitness"] == by_name.best[0]["fitness"]
     with pytest.raises(MtranError, match="a configuration is a preset name, a file, decoded JSON or a Morphology"):
         evolve(5, None, tiny(), backend="cpu")
+    with pytest.raises(MtranError, match="optimizer 'cma': not one of ga, es"):  # was a KeyError
+        evolve(robot, tmp_path / "o", tiny(), backend="cpu", optimizer="cma")
+    assert not (tmp_path / "o").exists()
     for p in morphology.preset_names():  # every shipped structure survives its way through JSON
         assert morphology.parse(json.loads(json.dumps(morphology.load(p).to_data()))) == morphology.load(p)
 
