@@ -20,13 +20,13 @@ import numpy as np
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, genome, settings
 from mtran_jax.bench import host_info, setup
-from mtran_jax.cli import Parser, output_file, script
+from mtran_jax.cli import Parser, at_least, output_file, script
 
 
 def main(argv=None) -> dict:
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--config", default="four_legged")
-    ap.add_argument("--population", type=int, default=150)
+    ap.add_argument("--population", type=at_least(1), default=150)
     ap.add_argument("--seconds", type=float, default=1.5)
     ap.add_argument("--backend", choices=["mjx", "warp", "cpu"], default="mjx")
     ap.add_argument("--out", default=None)

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, identify, mjcf, morphology, runner, settings, simulate
-from mtran_jax.cli import Parser, script
+from mtran_jax.cli import Parser, script, seed
 from mtran_jax.genome import Genome
 
 PAPER = identify.PAPER
@@ -75,7 +75,7 @@ def main(argv=None):
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="runs/basic_cpg")
     ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=seed, default=0)
     ap.add_argument("--set", action="append", default=[])
     args = ap.parse_args(argv)
     out = Path(args.out)

@@ -17,7 +17,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import identify, runner, settings
-from mtran_jax.cli import Parser, at_least, script
+from mtran_jax.cli import Parser, at_least, script, seed
 
 
 def sweeps(fit: identify.Fit, base, points: int = 7) -> dict:
@@ -65,7 +65,7 @@ def main(argv=None) -> dict:
         "--rounds", nargs="+", type=at_least(1), default=[96, 48, 48], repeats=True, help="parameter sets per round"
     )
     ap.add_argument("--seconds", type=float, default=20.0)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=seed, default=0)
     ap.add_argument("--prior-weight", type=float, default=0.01)
     ap.add_argument("--preset", default=None, help="also write mtran_jax/settings_presets/NAME.json")
     args = ap.parse_args(argv)

@@ -82,6 +82,20 @@ def finite(text: str) -> float:
     return value
 
 
+def seed(text: str) -> int:
+    """An argparse type: one seed (an integer with |value| < 2^31, as ``settings.check_seeds`` asks)."""
+    from .settings import check_seeds
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    try:
+        return check_seeds([value], "seed")[0]
+    except MtranError as e:
+        raise argparse.ArgumentTypeError(str(e).removeprefix("seed: ")) from None
+
+
 def at_least(low: int):
     """An argparse type: an integer of at least ``low`` (a bad value is the parser's one-line error)."""
 
@@ -549,7 +563,7 @@ def _evolve_parser(p) -> None:
     p.add_argument("config", nargs="?", help="preset or file (default: the embedded default job)")
     p.add_argument("--population", type=int)
     p.add_argument("--generations", type=int)
-    p.add_argument("--seed", type=int)
+    p.add_argument("--seed", type=seed)
     p.add_argument("--seeds", metavar="0-9", help="several runs in one batch")
     p.add_argument("--seconds", type=float, help="episode length (paper: 15)")
     p.add_argument("--out", metavar="DIR")
@@ -605,7 +619,7 @@ def parser() -> argparse.ArgumentParser:
         metavar="FILE",
         help="a genome JSON, a run's best.json or its folder (replayed under its run's settings)",
     )
-    p.add_argument("--seed", type=int, help="random genome seed (without --genome)")
+    p.add_argument("--seed", type=seed, help="random genome seed (without --genome)")
     p.add_argument("--seconds", type=float)
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--no-video", action="store_true")

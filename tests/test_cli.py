@@ -90,6 +90,11 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
     (["experiments/gait_analysis.py", "--best", "mtran_jax/gaits/four_legged.json"], "not a best.json"),
     (["benchmarks/seeds_batch.py", "--seeds", "0"], "argument --seeds: must be at least 1, got 0"),
     (["experiments/basic_cpg.py", "--out", "README.md"], "README.md: a file, not a folder"),  # any file error
+    (
+        ["experiments/basic_cpg.py", "--seed", "99999999999"],
+        "--seed: seed 99999999999 is not an integer with |value| <",
+    ),
+    (["benchmarks/determinism.py", "--population", "0"], "argument --population: must be at least 1, got 0"),
     (["experiments/gait_analysis.py", "--push", "nan"], "argument --push: expected a finite number, got 'nan'"),
     (["experiments/fig8_tables.py", "--configs", "wheel", "wheel"], "argument --configs: wheel given twice"),
     (["experiments/transfer.py", "--set", "a=1"], "--set a=1 (did you mean --settings?"),  # not a file 'a=1'
