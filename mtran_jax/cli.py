@@ -9,6 +9,7 @@ import argparse
 import difflib
 import json
 import math
+import os
 import re
 import sys
 from pathlib import Path
@@ -125,9 +126,32 @@ def script(main) -> None:
             raise
         print(f"{prog}: error: {file_error(e)}", file=sys.stderr)
         raise SystemExit(2) from None
+    except (RuntimeError, AssertionError) as e:
+        if (why := backend_failure(e)) is None:
+            raise
+        print(f"{prog}: error: {why}", file=sys.stderr)
+        raise SystemExit(2) from None
     except KeyboardInterrupt as e:  # Ctrl-C, or a run that a signal stopped (runner.finished says where)
         print(f"{prog}: interrupted{f': {e}' if str(e) else ''}", file=sys.stderr)
         raise SystemExit(130) from None
+
+
+def backend_failure(e: BaseException) -> str | None:
+    """One line where ``e`` came from JAX failing to start its backends (JAX_PLATFORMS naming a device
+    this machine lacks, a broken CUDA install): asked again, JAX fails again. None for any other fault
+    (its traceback is kept)."""
+    if "jax" not in sys.modules:
+        return None
+    try:
+        sys.modules["jax"].devices()
+        return None
+    except Exception as again:  # what JAX says, else what it raised first
+        e = again if str(again).strip() else e
+    plat = os.environ.get("JAX_PLATFORMS")
+    why = str(e).strip().splitlines()[0] if str(e).strip() else f"no backend started ({type(e).__name__})"
+    if plat:
+        return f"JAX could not start JAX_PLATFORMS={plat}: {why} (unset JAX_PLATFORMS to let JAX choose)"
+    return f"JAX could not start its backend: {why}"
 
 
 def file_error(e: OSError) -> str:
@@ -659,6 +683,11 @@ def main(argv=None) -> int:
         if e.filename is None:  # not a file of the user's: a fault, with its traceback
             raise
         print(f"mtran {args.cmd}: error: {file_error(e)}", file=sys.stderr)
+        return 2
+    except (RuntimeError, AssertionError) as e:
+        if (why := backend_failure(e)) is None:
+            raise
+        print(f"mtran {args.cmd}: error: {why}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"mtran {args.cmd}: interrupted", file=sys.stderr)

@@ -402,3 +402,12 @@ def test_simulate_of_a_failed_episode_writes_its_files_and_exits_1(tmp_path):
     doc = json.loads((out / "metrics.json").read_text(), parse_constant=pytest.fail)  # strict JSON: no NaN
     assert doc["valid"] == 0.0 and doc["speed"] is None and doc["fitness"] == -1e6 and json.loads(stdout) == doc
     assert (out / "trajectory.csv").exists()
+
+
+def test_a_backend_jax_cannot_start_is_one_line(tmp_path):
+    env = {**os.environ, "JAX_PLATFORMS": "no_such_device"}  # as a JAX_PLATFORMS=cuda on a machine without one
+    p = subprocess.run([sys.executable, "-m", "mtran_jax.cli", "evolve", "two_module", "--out", str(tmp_path / "r")],
+                       capture_output=True, text=True, timeout=300, env=env)  # fmt: skip
+    assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+    assert "mtran evolve: error: JAX could not start JAX_PLATFORMS=no_such_device: " in p.stderr
+    assert not (tmp_path / "r").exists()
