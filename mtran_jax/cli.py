@@ -138,8 +138,10 @@ def script(main) -> None:
 
 def backend_failure(e: BaseException) -> str | None:
     """One line where ``e`` came from JAX failing to start its backends (JAX_PLATFORMS naming a device
-    this machine lacks, a broken CUDA install): asked again, JAX fails again. None for any other fault
-    (its traceback is kept)."""
+    this machine lacks, a broken CUDA install: asked again, JAX fails again) or from MuJoCo refusing
+    MUJOCO_GL. None for any other fault (its traceback is kept)."""
+    if str(e).startswith("invalid value for environment variable MUJOCO_GL"):  # raised by `import mujoco`
+        return f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}: not a renderer MuJoCo knows (egl, osmesa, glfw or disabled)"
     if "jax" not in sys.modules:
         return None
     try:
@@ -670,11 +672,11 @@ def main(argv=None) -> int:
         from .signals import Signals
 
         args.signals = Signals()
-    if args.cmd in ("validate", "show", "export-mjcf", "simulate"):  # MuJoCo C only: leave any GPU alone
-        from .runner import cpu_only
-
-        cpu_only()
     try:
+        if args.cmd in ("validate", "show", "export-mjcf", "simulate"):  # MuJoCo C only: leave any GPU alone
+            from .runner import cpu_only
+
+            cpu_only()
         return args.func(args)
     except MtranError as e:
         print(f"mtran {args.cmd}: error: {e}", file=sys.stderr)

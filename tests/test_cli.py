@@ -411,3 +411,9 @@ def test_a_backend_jax_cannot_start_is_one_line(tmp_path):
     assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
     assert "mtran evolve: error: JAX could not start JAX_PLATFORMS=no_such_device: " in p.stderr
     assert not (tmp_path / "r").exists()
+    env = {**os.environ, "MUJOCO_GL": "bogus"}  # `import mujoco` refuses it
+    p = subprocess.run([sys.executable, "-m", "mtran_jax.cli", "validate", "two_module"],
+                       capture_output=True, text=True, timeout=300, env=env)  # fmt: skip
+    assert p.returncode == 2 and p.stderr.strip() == (
+        "mtran validate: error: MUJOCO_GL=bogus: not a renderer MuJoCo knows (egl, osmesa, glfw or disabled)"
+    )
