@@ -49,11 +49,12 @@ def decode_json(text_or_bytes, source: str, error=None):
         raise ValueError(f"{name} is not a JSON number")
 
     def unique(pairs):
-        keys = [k for k, _ in pairs]
-        twice = next((k for i, k in enumerate(keys) if k in keys[:i]), None)
-        if twice is not None:  # json keeps the last one without a word: a typo-sized fault
-            raise _KeyTwice(twice)
-        return dict(pairs)
+        out = {}
+        for k, v in pairs:
+            if k in out:  # json keeps the last one without a word: a typo-sized fault
+                raise _KeyTwice(k)
+            out[k] = v
+        return out
 
     try:
         return json.loads(data, parse_constant=constant, object_pairs_hook=unique)
