@@ -211,13 +211,13 @@ def _cpu_rows(args, mjm, ep, pop, n: int, steps_per: int) -> dict:
 
 
 def _populations(args, cfg) -> list[int]:
-    """The populations to time, the largest checked against the host's memory before any timing."""
-    pops = sorted(set(args.pops) | set(args.cpu_pops or []))
-    for config in args.configs:
-        memory.check_batch(
-            morphology.load(config).num, cfg, pops[-1], f"population {pops[-1]} ({config})", "time fewer"
-        )
-    return pops
+    """The populations to time; the largest the cpu backend times is checked against the host's memory
+    before any timing (the estimate of its arrays that evolve uses)."""
+    cpu = args.cpu_pops if args.cpu_pops is not None else args.pops
+    for config in args.configs if cpu else []:
+        num = morphology.load(config).num
+        memory.check_batch(num, cfg, max(cpu), f"population {max(cpu)} ({config})", "time fewer")
+    return sorted(set(args.pops) | set(args.cpu_pops or []))
 
 
 def main(argv=None) -> dict:

@@ -358,9 +358,7 @@ def load(config: str | Path | dict | Morphology) -> Morphology:
     copy a run's config.json or best.json keeps)."""
     if isinstance(config, Morphology):
         return config
-    if isinstance(config, dict):
-        return parse(config, str(config.get("name", "configuration")))
-    return parse(read(config), str(config))
+    return parse(read(config), str(config.get("name", "configuration")) if isinstance(config, dict) else str(config))
 
 
 def layout(config: str | Path | dict | Morphology) -> tuple:

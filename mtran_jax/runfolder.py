@@ -67,21 +67,26 @@ def best_file(path: str | Path, said: str = "") -> str:
     """``path``, or for a run folder its best.json. A batch of seeds keeps one per seed: a batch's
     folder or its missing best.json is an MtranError naming the best of them (``said``: the option)."""
     p = Path(path)
-    folder = p if p.is_dir() else p.parent if p.name == "best.json" and not p.exists() else None
-    if folder is None:
+    if p.is_dir():
+        folder = p
+    elif p.name == "best.json" and not p.exists():
+        folder = p.parent
+    else:
         return str(path)
     if (folder / "best.json").is_file():
         return str(folder / "best.json")
     if seeds := sorted(folder.glob("seed_*/best.json")):
-        fit = {
-            f: d.get("fitness", float("-inf")) if isinstance(d := read_json(f), dict) else float("-inf") for f in seeds
-        }
+        fit = {f: _fitness(read_json(f)) for f in seeds}
         best = max(fit, key=fit.get)
         raise MtranError(
             f"{said}{path}: {folder} is a batch of {len(seeds)} seeds, one best.json each: give one, "
             f"e.g. the best, {best} (fitness {fit[best]:.4g})"
         )
     return str(path)
+
+
+def _fitness(doc) -> float:
+    return doc.get("fitness", float("-inf")) if isinstance(doc, dict) else float("-inf")
 
 
 def not_a_run(out: Path, keys: set[str] = _CONFIG_KEYS) -> str | None:
