@@ -4,7 +4,6 @@ time limit (and the signals, ``signals.Signals``)."""
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -38,7 +37,8 @@ def write_metrics(out: Path, seeds: list[int], history: list[list[dict]], genera
             folder.mkdir(exist_ok=True)
         except OSError as e:
             raise MtranError(f"{folder}: cannot make the folder ({e.strerror})") from None
-        runfolder.write(folder / "metrics.jsonl", "".join(json.dumps(h) + "\n" for h in history[r]), generation)
+        text = "".join(runfolder.json_text(h) + "\n" for h in history[r])
+        runfolder.write(folder / "metrics.jsonl", text, generation)
 
 
 class MetricsFile(Callback):

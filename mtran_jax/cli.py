@@ -349,7 +349,7 @@ def cmd_simulate(args) -> int:
     import jax
     import numpy as np
 
-    from . import analysis, episode, genome, mjcf, simulate
+    from . import analysis, episode, genome, mjcf, runfolder, simulate
     from . import settings as S
 
     if args.genome and args.seed is not None:
@@ -375,8 +375,7 @@ def cmd_simulate(args) -> int:
     metrics, traj = simulate.run(mjm, ep, g)
     doc = {k: float(np.asarray(getattr(metrics, k))) for k in metrics._fields}
     doc["speed_cm_s"] = analysis.speed_cm_s(traj.com, ep.seconds) if doc["valid"] else float("nan")
-    doc = {k: v if np.isfinite(v) else None for k, v in doc.items()}  # JSON has no NaN: a failed episode's terms
-    (out / "metrics.json").write_text(json.dumps(doc, indent=1))
+    (out / "metrics.json").write_text(runfolder.json_text(doc, indent=1))  # a failed episode's terms: null
     names = morph.joint_names()
     header = [
         "time_s",
@@ -394,7 +393,7 @@ def cmd_simulate(args) -> int:
         from . import render
 
         render.video(mjm, traj.qpos[::4], out / "video.mp4", fps=17)
-    print(json.dumps(doc))
+    print(runfolder.json_text(doc))
     if not doc["valid"]:  # its files are written all the same: the trajectory shows where it went wrong
         print(
             "mtran simulate: error: the episode failed (non-finite physics, or past episode.com_height_limit or "

@@ -289,6 +289,23 @@ def test_a_damaged_metrics_file_is_one_line(tmp_path, text, message):
             read()
 
 
+def test_a_generation_without_a_valid_individual_is_strict_json_and_reads_back(tmp_path):
+    from mtran_jax import callbacks, compare, runfolder
+
+    rows = [ROW, ROW | {"generation": 2, "speed": float("nan"), "frequency": float("nan"), "length": float("-inf")}]
+    callbacks.write_metrics(tmp_path, [0], [rows])
+    text = (tmp_path / "metrics.jsonl").read_text()
+    strict = [
+        json.loads(line, parse_constant=lambda c: pytest.fail(f"{c} in metrics.jsonl")) for line in text.splitlines()
+    ]
+    assert strict[1]["speed"] is None and strict[1]["length"] is None and strict[0] == ROW
+    back = runfolder.read_history(tmp_path / "metrics.jsonl")
+    assert np.isnan(back[1]["speed"]) and np.isnan(back[1]["length"]) and back[0] == ROW
+    doc = compare.compare([tmp_path], tmp_path / "c")
+    assert doc["runs"][0]["best_fitness"] == max(r["best"] for r in rows)
+    json.loads((tmp_path / "c" / "compare.json").read_text(), parse_constant=lambda c: pytest.fail(c))
+
+
 def test_compare_refuses_a_run_given_twice(tmp_path):
     from mtran_jax import compare
 
