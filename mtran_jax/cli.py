@@ -26,7 +26,8 @@ class Parser(argparse.ArgumentParser):
     """argparse whose errors are one line, with a suggestion for a misspelt option (among the options of
     the subcommand given) or the subcommand an option belongs to. No abbreviations: ``--set`` given to a
     script that has only ``--settings`` is an unknown option, not a settings file named 'KEY=VALUE'.
-    A value given twice to a list option is refused, unless it was added with ``repeats=True``."""
+    A value given twice to a list option is refused, unless it was added with ``repeats=True``, and so is
+    one setting given two values by ``--set``."""
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **{"allow_abbrev": False, **kwargs})
@@ -47,6 +48,11 @@ class Parser(argparse.ArgumentParser):
                 twice = [x for i, x in enumerate(v) if x in v[:i]]
                 if twice:
                     self.error(f"argument {'/'.join(a.option_strings) or a.dest}: {twice[0]} given twice")
+        pairs = {}  # `--set k=1 --set k=2`: the later would win without a word
+        for p in getattr(ns, "set", None) or []:
+            k, _, v = (x.strip() for x in p.partition("="))
+            if pairs.setdefault(k, v) != v:
+                self.error(f"argument --set: {k} given twice ({k}={pairs[k]} and {k}={v})")
         return ns, extra
 
     def error(self, message: str):

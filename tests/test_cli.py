@@ -31,6 +31,7 @@ BAD = [
         "--terrain uneven and --set physics.terrain=slippery set the same setting: give one of them",
     ),  # fmt: skip
     (["evolve", "two_module", "--seeds", "0-1", "--set", "run.seed=3"], "give --set run.seed or --seeds, not both"),
+    (["evolve", "two_module", "--set", "ga.s_rate=0.2", "--set", "ga.s_rate=0.3"], "ga.s_rate given twice"),
     (
         ["evolve", "two_module", "--coordinator", "nohost", "--num-processes", "1", "--process-id", "0"],
         "coordinator 'nohost': expected HOST:PORT (a port 1 to 65535)",
@@ -98,6 +99,10 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
     (["experiments/gait_analysis.py", "--push", "nan"], "argument --push: expected a finite number, got 'nan'"),
     (["experiments/fig8_tables.py", "--configs", "wheel", "wheel"], "argument --configs: wheel given twice"),
     (["experiments/transfer.py", "--set", "a=1"], "--set a=1 (did you mean --settings?"),  # not a file 'a=1'
+    (
+        ["experiments/fig8_tables.py", "--set", "ga.s_rate=0.2", "--set", "ga.s_rate = 0.3"],
+        "argument --set: ga.s_rate given twice (ga.s_rate=0.2 and ga.s_rate=0.3)",  # the later would win
+    ),
 ]
 
 
