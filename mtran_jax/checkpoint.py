@@ -1,5 +1,6 @@
 """Orbax checkpoints of a run: the state pytree and a JSON item (history, generation) at
-every generation, asynchronous; restore falls back past a damaged latest checkpoint."""
+every generation, asynchronous; restore falls back past a damaged latest checkpoint (and, resuming, sets
+it aside so that the run writes that step afresh)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,8 @@ import contextlib
 import gc
 import io
 import logging
+import shutil
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -22,6 +25,21 @@ logging.getLogger("absl").setLevel(logging.CRITICAL)
 # a damaged checkpoint's failed reads end as asyncio tasks whose errors asyncio logs when they are
 # collected, later than any redirect around the restore; the restore reports them in one line instead
 logging.getLogger("asyncio").setLevel(logging.CRITICAL)
+
+
+def _quiet_closed_loop(hook):
+    """An unraisable-exception hook that drops the late callbacks of a damaged checkpoint's failed reads
+    (tensorstore calling into orbax's event loop after the restore closed it: 'Event loop is closed',
+    a traceback each, even after the one-line error) and passes everything else to ``hook``."""
+
+    def quiet(u):
+        if not (isinstance(u.exc_value, RuntimeError) and str(u.exc_value) == "Event loop is closed"):
+            hook(u)
+
+    return quiet
+
+
+sys.unraisablehook = _quiet_closed_loop(sys.unraisablehook)
 
 
 class Checkpoints:
@@ -46,8 +64,11 @@ class Checkpoints:
     def steps(self) -> list[int]:
         return sorted(self.mngr.all_steps())
 
-    def restore(self, like: Any) -> tuple[int, Any, dict, list[str]]:
-        """(step, state, meta, warnings) of the newest checkpoint that reads back whole."""
+    def restore(self, like: Any, set_aside: bool = False) -> tuple[int, Any, dict, list[str]]:
+        """(step, state, meta, warnings) of the newest checkpoint that reads back whole. With ``set_aside``
+        (a resume), the damaged ones newer than it move to ``damaged_checkpoints/`` beside the folder:
+        left in place, orbax would keep them (it does not save a step that exists), and every later
+        resume would fall back to the same old step."""
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, jax.tree.map(np.asarray, like))
         warnings, damaged = [], []
         for step in reversed(self.steps()):
@@ -59,6 +80,8 @@ class Checkpoints:
                     )
                 if r.meta is None or "history" not in r.meta:
                     raise ValueError("no run metadata")
+                if set_aside and damaged:
+                    warnings.append(self._set_aside([int(d.split()[0]) for d in damaged]))
                 return step, jax.tree.map(np.asarray, r.state), r.meta, warnings
             except Exception as e:  # a damaged checkpoint: report it and use the one before
                 with contextlib.redirect_stderr(io.StringIO()):
@@ -66,6 +89,19 @@ class Checkpoints:
                 damaged.append(f"{step} ({type(e).__name__})")
                 warnings.append(f"checkpoint {damaged[-1]} in {self.dir} is damaged; using an earlier one")
         raise MtranError(f"{self.dir}: no readable checkpoint" + (f": {', '.join(damaged)} damaged" if damaged else ""))
+
+    def _set_aside(self, steps: list[int]) -> str:
+        aside = self.dir.parent / "damaged_checkpoints"
+        if jax.process_count() > 1:  # every process reads the shared folder: none may move it under the others
+            return f"damaged checkpoints {', '.join(map(str, steps))} stay in {self.dir}"
+        for step in steps:
+            dest, k = aside / str(step), 1
+            while dest.exists():  # set aside before: keep both
+                dest, k = aside / f"{step}.{k}", k + 1
+            aside.mkdir(exist_ok=True)
+            shutil.move(self.dir / str(step), dest)
+        self.mngr.reload()
+        return f"damaged checkpoints {', '.join(map(str, steps))} moved to {aside}; the run writes them afresh"
 
     def wait(self) -> None:
         self.mngr.wait_until_finished()

@@ -247,7 +247,7 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
 
 def _restore(setup: Setup, ckpt, run_id: str, loop: Loop, log) -> Loop:
     """The newest readable checkpoint of the run into ``loop`` (damaged ones skipped, said so)."""
-    gen, restored, meta, warnings = ckpt.restore(loop.state)
+    gen, restored, meta, warnings = ckpt.restore(loop.state, set_aside=True)
     ours = {run_id, identity(setup.saved, legacy=True)}  # the hash of every setting: runs of older versions
     if meta.get("identity", run_id) not in ours:  # runs before identities were kept have none
         raise MtranError(

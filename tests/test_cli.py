@@ -365,7 +365,12 @@ def test_resuming_past_a_damaged_checkpoint_is_quiet(tmp_path):
     rc, out, err = mtran("evolve", "--resume", str(tmp_path / "r"), "--generations", "4", "--quiet")
     assert rc == 0 and "Traceback" not in err, err
     assert "checkpoint 3" in err and "damaged" in err and "resumed" in err and "at generation 2" in err
-    assert json.loads(out.splitlines()[-1])["seed"] == 0
+    assert json.loads(out.splitlines()[-1])["seed"] == 0 and (tmp_path / "r" / "damaged_checkpoints" / "3").is_dir()
+    for f in (tmp_path / "r" / "checkpoints").rglob("d/*"):  # none readable: orbax's late callbacks stay quiet
+        f.write_bytes(b"garbage")
+    for _ in range(3):  # they came in most tries, not every one
+        rc, _, err = mtran("evolve", "--resume", str(tmp_path / "r"), "--generations", "5", "--quiet")
+        assert rc == 2 and err.splitlines()[-1].endswith("damaged") and "Traceback" not in err, err
 
 
 def test_a_script_stops_where_a_signal_stopped_its_run(tmp_path, capsys):

@@ -93,7 +93,17 @@ def test_damaged_latest_checkpoint_falls_back(tmp_path):
     logs = []
     resumed = evolve(resume=tmp_path / "r", generations=6, outputs=False, log=logs.append)
     assert any("checkpoint 4" in m and "damaged" in m for m in logs)
+    assert any("damaged checkpoints 4 moved to" in m for m in logs)
     assert strip(resumed.history) == strip(full.history)
+    aside = tmp_path / "r" / "damaged_checkpoints" / "4" / "state"  # kept, out of the way
+    assert all(f.read_bytes() == b"garbage" for f in aside.rglob("*") if f.is_file())
+    for f in (tmp_path / "r" / "checkpoints" / "6" / "state").rglob("*"):
+        if f.is_file():
+            f.write_bytes(b"garbage")
+    logs = []  # step 5 was written afresh: the next fall-back stops there, not at 3 again
+    evolve(resume=tmp_path / "r", generations=7, outputs=False, log=logs.append)
+    assert any("resumed" in m and "at generation 5" in m for m in logs), logs
+    assert sorted(p.name for p in (tmp_path / "r" / "damaged_checkpoints").iterdir()) == ["4", "6"]
 
 
 def test_a_configuration_given_on_resume_is_compared_by_its_layout(tmp_path):
