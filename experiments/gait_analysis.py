@@ -21,8 +21,9 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, fidelity, runner, settings, simulate
+from mtran_jax import analysis, fidelity, morphology, runner, settings, simulate
 from mtran_jax.cli import Parser, script
+from mtran_jax.errors import MtranError
 from mtran_jax.playback import compare, setup
 
 
@@ -82,6 +83,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     _, best, g = fidelity.load_best(args.best)
+    if morphology.layout(best["configuration"]) != morphology.layout("four_legged"):  # CPGs 6, 8, its legs
+        name = morphology.load(best["configuration"]).name
+        raise MtranError(f"--best {args.best}: a gait of {name}; these figures are of configuration (a), four_legged")
     # a run's best.json carries its settings; --set on top
     tree = settings.override(settings.load(args.settings, best.get("settings")), args.set)
     morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)

@@ -97,6 +97,10 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
     ),
     (["benchmarks/determinism.py", "--population", "0"], "argument --population: must be at least 1, got 0"),
     (["experiments/gait_analysis.py", "--push", "nan"], "argument --push: expected a finite number, got 'nan'"),
+    (
+        ["experiments/gait_analysis.py", "--best", "mtran_jax/gaits/thread_calibrated_best.json"],
+        "these figures are of configuration (a), four_legged",  # its CPGs 6 and 8, its legs: an IndexError
+    ),
     (["experiments/fig8_tables.py", "--configs", "wheel", "wheel"], "argument --configs: wheel given twice"),
     (["experiments/transfer.py", "--set", "a=1"], "--set a=1 (did you mean --settings?"),  # not a file 'a=1'
     (
