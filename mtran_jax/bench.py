@@ -220,12 +220,19 @@ def _populations(args, cfg) -> list[int]:
     return sorted(set(args.pops) | set(args.cpu_pops or []))
 
 
-def main(argv=None) -> dict:
-    args = _parser().parse_args(argv)
+def _check(args) -> None:
+    """Options that contradict each other or the host, before anything is timed."""
     if args.no_mjx and args.backends:
         raise MtranError("--no-mjx times the cpu backend alone: drop --backends, or --no-mjx")
     if args.no_mjx and args.cpu_pops == [] and not args.set:
         raise MtranError("nothing to do: --no-mjx with an empty --cpu-pops times nothing, and no --set lever to judge")
+    if not args.no_mjx and max(args.devices) > jax.local_device_count():  # the row would name devices it lacked
+        raise MtranError(f"--devices {max(args.devices)}: this host has {jax.local_device_count()} local device(s)")
+
+
+def main(argv=None) -> dict:
+    args = _parser().parse_args(argv)
+    _check(args)
     args.backends = args.backends or ["mjx"]
     if args.cache_dir:
         jax.config.update("jax_compilation_cache_dir", args.cache_dir)

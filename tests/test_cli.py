@@ -59,6 +59,7 @@ BAD = [
     (["evolve", "two_module", "--set", "run.backend=warp", "--deterministic"], "not bitwise repeatable"),
     (["evolve", "two_module", "--backend", "vortex"], "invalid choice: 'vortex'"),
     (["bench", "--no-mjx", "--set", "physics.rot=centre"], "unknown setting 'physics.rot'"),
+    (["bench", "--devices", "1", "64", "--configs", "two_module"], "--devices 64: this host has 1 local device(s)"),
     (["bench", "--no-mjx", "--set", "physics.root=top"], "physics.root"),
     (["bench", "--no-mjx", "--pops", "0"], "argument --pops: must be at least 1, got 0"),
     (["bench", "--no-mjx", "--repeats", "two"], "argument --repeats: expected an integer, got 'two'"),
