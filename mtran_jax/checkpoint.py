@@ -44,7 +44,7 @@ sys.unraisablehook = _quiet_closed_loop(sys.unraisablehook)
 
 class Checkpoints:
     def __init__(self, directory: str | Path, every: int = 1, keep: int = 3):
-        self.dir = Path(directory).absolute()
+        self.dir, self.damaged = Path(directory).absolute(), []
         if self.dir.exists() and not self.dir.is_dir():
             raise MtranError(f"{self.dir}: a file, not a folder of checkpoints")
         opts = ocp.CheckpointManagerOptions(
@@ -64,11 +64,9 @@ class Checkpoints:
     def steps(self) -> list[int]:
         return sorted(self.mngr.all_steps())
 
-    def restore(self, like: Any, set_aside: bool = False) -> tuple[int, Any, dict, list[str]]:
-        """(step, state, meta, warnings) of the newest checkpoint that reads back whole. With ``set_aside``
-        (a resume), the damaged ones newer than it move to ``damaged_checkpoints/`` beside the folder:
-        left in place, orbax would keep them (it does not save a step that exists), and every later
-        resume would fall back to the same old step."""
+    def restore(self, like: Any) -> tuple[int, Any, dict, list[str]]:
+        """(step, state, meta, warnings) of the newest checkpoint that reads back whole; the damaged
+        steps newer than it stay in ``self.damaged`` for ``set_aside``."""
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, jax.tree.map(np.asarray, like))
         warnings, damaged = [], []
         for step in reversed(self.steps()):
@@ -80,8 +78,7 @@ class Checkpoints:
                     )
                 if r.meta is None or "history" not in r.meta:
                     raise ValueError("no run metadata")
-                if set_aside and damaged:
-                    warnings.append(self._set_aside([int(d.split()[0]) for d in damaged]))
+                self.damaged = [int(d.split()[0]) for d in damaged]
                 return step, jax.tree.map(np.asarray, r.state), r.meta, warnings
             except Exception as e:  # a damaged checkpoint: report it and use the one before
                 with contextlib.redirect_stderr(io.StringIO()):
@@ -90,16 +87,26 @@ class Checkpoints:
                 warnings.append(f"checkpoint {damaged[-1]} in {self.dir} is damaged; using an earlier one")
         raise MtranError(f"{self.dir}: no readable checkpoint" + (f": {', '.join(damaged)} damaged" if damaged else ""))
 
-    def _set_aside(self, steps: list[int]) -> str:
-        aside = self.dir.parent / "damaged_checkpoints"
+    def set_aside(self) -> str | None:
+        """A resume moves the damaged checkpoints that ``restore`` skipped to ``damaged_checkpoints/``
+        beside the folder: left in place, orbax would keep them (it does not save a step that exists),
+        and every later resume would fall back to the same old step. The line to log, or None."""
+        steps, aside = self.damaged, self.dir.parent / "damaged_checkpoints"
+        if not steps:
+            return None
         if jax.process_count() > 1:  # every process reads the shared folder: none may move it under the others
             return f"damaged checkpoints {', '.join(map(str, steps))} stay in {self.dir}"
         for step in steps:
             dest, k = aside / str(step), 1
             while dest.exists():  # set aside before: keep both
                 dest, k = aside / f"{step}.{k}", k + 1
-            aside.mkdir(exist_ok=True)
-            shutil.move(self.dir / str(step), dest)
+            try:
+                aside.mkdir(exist_ok=True)
+                shutil.move(self.dir / str(step), dest)
+            except OSError as e:
+                raise MtranError(
+                    f"{self.dir / str(step)}: damaged, and cannot be set aside ({e.strerror or e})"
+                ) from None
         self.mngr.reload()
         return f"damaged checkpoints {', '.join(map(str, steps))} moved to {aside}; the run writes them afresh"
 

@@ -247,15 +247,16 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
 
 def _restore(setup: Setup, ckpt, run_id: str, loop: Loop, log) -> Loop:
     """The newest readable checkpoint of the run into ``loop`` (damaged ones skipped, said so)."""
-    gen, restored, meta, warnings = ckpt.restore(loop.state, set_aside=True)
+    gen, restored, meta, warnings = ckpt.restore(loop.state)
     ours = {run_id, identity(setup.saved, legacy=True)}  # the hash of every setting: runs of older versions
     if meta.get("identity", run_id) not in ours:  # runs before identities were kept have none
         raise MtranError(
             f"--resume {setup.out}: its checkpoints belong to another run, or config.json was edited since "
             "(structure, settings, seeds, backend or optimizer differ): restore config.json or start a new run"
         )
-    for w in warnings:
-        log(f"warning: {w}")
+    for w in [*warnings, ckpt.set_aside()]:
+        if w:
+            log(f"warning: {w}")
     state = distributed.replicate(restored._replace(active=np.asarray(meta["active"], bool)))
     stopped = [
         s if not a else "generations" for s, a in zip(meta.get("stopped", loop.stopped), meta["active"], strict=True)
