@@ -21,6 +21,7 @@ _CONFIG_KEYS = {"configuration", "settings", "seeds", "backend", "optimizer"}
 
 
 HISTORY_KEYS = ("generation", "best", "mean", "speed", "frequency")  # what every metrics.jsonl row holds
+UNDEFINED_KEYS = ("length", "width", "loss", "frequency", "speed")  # NaN where no individual was valid
 
 
 def json_text(doc, **kw) -> str:
@@ -56,7 +57,7 @@ def read_history(f: Path) -> list[dict]:
         except (ValueError, RecursionError):
             raise MtranError(f"{f}: line {k} is not JSON") from None
         if isinstance(row, dict):  # null: a term no valid individual had (``json_text``)
-            row = {key: float("nan") if v is None else v for key, v in row.items()}
+            row = {key: float("nan") if v is None and key in UNDEFINED_KEYS else v for key, v in row.items()}
         number = lambda v: isinstance(v, int | float) and not isinstance(v, bool)  # noqa: E731
         missing = [key for key in HISTORY_KEYS if not (isinstance(row, dict) and number(row.get(key)))]
         if missing:

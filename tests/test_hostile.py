@@ -273,6 +273,7 @@ ROW = {"generation": 1, "best": 2.0, "mean": 1.0, "speed": 0.01, "frequency": 0.
         (b"[1]\n", "line 1 is not a generation's row (no number for generation, best, mean, speed, frequency)"),
         (json.dumps(ROW).encode() + b'\n{"generation": 2, "best": "x"}\n', "line 2 is not a generation's row"),
         (json.dumps(ROW | {"mean": True}).encode(), "(no number for mean)"),
+        (json.dumps(ROW | {"generation": None}).encode(), "(no number for generation)"),  # null is NaN only for terms
         (json.dumps(ROW).encode()[:30], "line 1 is not JSON"),  # cut short
         (b"\xe9\xff", "not UTF-8 text (byte 0)"),
         (b"[" * 100_000, "line 1 is not JSON"),
