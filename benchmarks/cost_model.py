@@ -20,6 +20,7 @@ import mtran_jax  # noqa: F401
 from mtran_jax import bench, episode, genome, mjcf, morphology, settings
 from mtran_jax.cli import Parser, at_least, script
 from mtran_jax.errors import MtranError, read_json
+from mtran_jax.runfolder import json_text
 
 
 def chain(n: int) -> morphology.Morphology:
@@ -129,9 +130,9 @@ def main(argv=None):
                         "compile_s": r.get("compile_s"),  # MJX only: lower + compile of the episode
                     }
                 )
-                print(json.dumps(rows[-1]), flush=True)
+                print(json_text(rows[-1]), flush=True)
                 (args.out / "cost_model.json").write_text(  # after each row, so a cut run keeps its points
-                    json.dumps({"host": host, "seconds_timed": args.seconds, "rows": rows}, indent=1)
+                    json_text({"host": host, "seconds_timed": args.seconds, "rows": rows}, indent=1)
                 )
     plot(args.out / "cost_model.png", rows, f"{host['device']}, {host['cores']} cores")
 

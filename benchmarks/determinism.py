@@ -11,7 +11,6 @@ prints whether the fitness arrays are identical, the largest difference, a diges
 from __future__ import annotations
 
 import hashlib
-import json
 import time
 
 import jax
@@ -21,6 +20,7 @@ import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, genome, settings
 from mtran_jax.bench import host_info, setup
 from mtran_jax.cli import Parser, at_least, output_file, script
+from mtran_jax.runfolder import json_text
 
 
 def main(argv=None) -> dict:
@@ -53,10 +53,10 @@ def main(argv=None) -> dict:
         "digest": hashlib.sha256(second.tobytes()).hexdigest()[:16],
         "steps_per_s": args.population * ep.n_ctrl * ep.n_sub / run_s,
     }
-    print(json.dumps(doc), flush=True)
+    print(json_text(doc), flush=True)
     if args.out:
         with open(output_file(args.out), "w") as f:
-            json.dump(doc | {"fitness": second.tolist()}, f, indent=1)
+            f.write(json_text(doc | {"fitness": second.tolist()}, indent=1))
     return doc
 
 

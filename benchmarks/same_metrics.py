@@ -5,12 +5,11 @@ repeatability across processes and through a resume.
   python benchmarks/same_metrics.py /tmp/r1 /tmp/r2 /tmp/r3
 """
 
-import json
 from pathlib import Path
 
 from mtran_jax.cli import Parser, script
 from mtran_jax.errors import MtranError
-from mtran_jax.runfolder import read_history
+from mtran_jax.runfolder import json_text, read_history
 
 
 def rows(folder: str) -> list[dict]:
@@ -28,7 +27,7 @@ def main(argv: list[str] | None = None) -> dict:
         raise MtranError("give two run folders or more")
     ref, *others = [rows(f) for f in folders]
     doc = {"generations": [len(ref)] + [len(o) for o in others], "equal to the first": [o == ref for o in others]}
-    print(json.dumps(doc))
+    print(json_text(doc))
     return doc
 
 

@@ -12,14 +12,13 @@ the JSON.
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, evolve, runner
 from mtran_jax.bench import host_info, run_settings
 from mtran_jax.cli import Parser, at_least, output_file, script
+from mtran_jax.runfolder import json_text
 
 
 def timed(config: str, cfg, seeds: list[int], backend: str) -> dict:
@@ -41,7 +40,7 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     cfg = run_settings(args.population, args.generations, args.seconds)
     one = timed(args.config, cfg, [0], args.backend)
-    print(json.dumps({"one_run": one}), flush=True)
+    print(json_text({"one_run": one}), flush=True)
     batch = timed(args.config, cfg, list(range(args.seeds)), args.backend)
     sequential = args.seeds * one["steady_s_per_generation"]
     result = {
@@ -55,10 +54,10 @@ def main(argv=None) -> dict:
         "sequential_note": f"one run's steady time x {args.seeds} (identical programs)",
         "speedup": sequential / batch["steady_s_per_generation"],
     }
-    print(json.dumps({k: v for k, v in result.items() if k != "host"}), flush=True)
+    print(json_text({k: v for k, v in result.items() if k != "host"}), flush=True)
     if args.out:
         with open(output_file(args.out), "w") as f:
-            json.dump(result, f, indent=1)
+            f.write(json_text(result, indent=1))
     return result
 
 

@@ -9,12 +9,11 @@ the batch size on ``mjx``).
 
 from __future__ import annotations
 
-import json
-
 import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, evolve, runner
 from mtran_jax.bench import run_settings
 from mtran_jax.cli import Parser, output_file, script
+from mtran_jax.runfolder import json_text
 
 FIELDS = ("best", "mean", "length", "width", "loss", "frequency")
 
@@ -39,11 +38,11 @@ def main(argv=None) -> dict:
         rel = max(abs(a[f] - b[f]) / max(1.0, abs(b[f])) for a, b in pairs for f in FIELDS)
         same = all(a[f] == b[f] for a, b in pairs for f in FIELDS)
         rows.append({"seed": seed, "identical": same, "max_relative_difference": rel})
-        print(json.dumps(rows[-1]), flush=True)
+        print(json_text(rows[-1]), flush=True)
     doc = {"config": args.config, "backend": args.backend, "settings": vars(args), "rows": rows}
     if args.out:
         with open(output_file(args.out), "w") as f:
-            json.dump(doc, f, indent=1)
+            f.write(json_text(doc, indent=1))
     return doc
 
 

@@ -12,7 +12,6 @@ spread exceeds 5% is chaotic, and no backend is judged on it.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import jax
@@ -21,6 +20,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, fidelity, settings
 from mtran_jax.cli import Parser, at_least, script
+from mtran_jax.runfolder import json_text
 
 
 def summary(r: dict) -> dict:
@@ -68,10 +68,10 @@ def main(argv=None) -> dict:
             row["fitness_change"] = (b["fitness"] - r["fitness"]) / abs(r["fitness"])
             row["speed_change"] = (b["speed_cm_s"] - r["speed_cm_s"]) / abs(r["speed_cm_s"])
         rows.append(row)
-        print(json.dumps(row), flush=True)
+        print(json_text(row), flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     doc = {"settings": args.settings, "seconds": args.seconds, "backends": args.backends, "rows": rows}
-    (args.out / "backend_replay.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "backend_replay.json").write_text(json_text(doc, indent=1))
     head = "| config | genomes | recorded | own spread | " + " | ".join(f"{b}: fitness | cm/s" for b in args.backends)
     pairs = [(a, b) for i, a in enumerate(args.backends) for b in args.backends[i + 1 :]]
     head += "".join(f" | {b} vs {a}: fitness, speed (median per-genome change) | keeps" for a, b in pairs) + " |"

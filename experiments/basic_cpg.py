@@ -10,7 +10,6 @@ Fig. 5 and a JSON/markdown table of frequency and phase difference beside the pa
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import jax.numpy as jnp
@@ -19,6 +18,7 @@ import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, identify, mjcf, morphology, runner, settings, simulate
 from mtran_jax.cli import Parser, script, seed
 from mtran_jax.genome import Genome
+from mtran_jax.runfolder import json_text
 
 PAPER = identify.PAPER
 
@@ -83,7 +83,7 @@ def main(argv=None):
     rows, trajs = run(args.seconds, args.seed, args.set)
     figure(out / "fig5_basic_cpg.png", trajs)
     (out / "basic_cpg.json").write_text(
-        json.dumps({"seconds": args.seconds, "seed": args.seed, "settings": args.set, "rows": rows}, indent=1)
+        json_text({"seconds": args.seconds, "seed": args.seed, "settings": args.set, "rows": rows}, indent=1)
     )
     lines = [
         "| case | frequency (Hz) | paper (Hz) | phase differences (rad) | paper (rad) | speed (cm/s) |",

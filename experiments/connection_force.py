@@ -8,7 +8,6 @@ and slopes.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +15,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
 from mtran_jax.cli import Parser, script, settings_help
+from mtran_jax.runfolder import json_text
 
 MAGNET_N = 83.0  # Table III connecting force
 
@@ -55,8 +55,8 @@ def main(argv=None):
                     "climb_m": float(tr.com[-1, 2] - tr.com[0, 2]),  # up (+) or down the slope
                 }
             )
-            print(json.dumps(rows[-1]), flush=True)
-    (args.out / "connection_force.json").write_text(json.dumps({"best": str(args.best), "rows": rows}, indent=1))
+            print(json_text(rows[-1]), flush=True)
+    (args.out / "connection_force.json").write_text(json_text({"best": str(args.best), "rows": rows}, indent=1))
     lines = [
         "| terrain | controller | max connection force (N) | 99th percentile (N) | time over 83 N | speed (cm/s) "
         "| climb (m) |",

@@ -17,7 +17,6 @@ best gait compared with Tables II and IV. The layouts:
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, evolve, morphology, runner, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
+from mtran_jax.runfolder import json_text
 
 PAPER = {"frequency_hz": 1.21, "speed_cm_s": 6.7}
 
@@ -81,7 +81,7 @@ def main(argv=None):
     for name in args.layouts:
         data = layouts()[name]
         path = args.out / f"{name}.json"
-        path.write_text(json.dumps(morphology.read(data) if isinstance(data, str) else data, indent=1))
+        path.write_text(json_text(morphology.read(data) if isinstance(data, str) else data, indent=1))
         morph = morphology.load(str(path))
         r = runner.finished(
             evolve(str(path), args.out / name, cfg, seeds=seeds, backend=runner.pick_backend(args.backend), force=True)
@@ -99,9 +99,9 @@ def main(argv=None):
                 "best_frequency_hz": bests[i]["frequency"],
             }
         )
-        print(json.dumps(rows[-1]), flush=True)
+        print(json_text(rows[-1]), flush=True)
     doc = {"paper": PAPER, "settings_preset": args.settings, "settings": pairs, "seeds": seeds, "rows": rows}
-    (args.out / "f_layouts.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "f_layouts.json").write_text(json_text(doc, indent=1))
     lines = ["| layout | modules | best fitness | seeds' best gaits: cm/s | Hz | best: cm/s (paper 6.7) | Hz (1.21) |"]
     lines.append("|---|---|---|---|---|---|---|")
     for r in rows:

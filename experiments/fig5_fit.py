@@ -9,7 +9,6 @@ frequencies against each parameter around the fit, and with ``--preset NAME`` a 
 
 from __future__ import annotations
 
-import json
 from importlib import resources
 from pathlib import Path
 
@@ -18,6 +17,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import identify, runner, settings
 from mtran_jax.cli import Parser, at_least, script, seed
+from mtran_jax.runfolder import json_text
 
 
 def sweeps(fit: identify.Fit, base, points: int = 7) -> dict:
@@ -97,7 +97,7 @@ def main(argv=None) -> dict:
         "priors": {p.key: p.prior for p in identify.PARAMS.values()},
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "fig5_fit.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "fig5_fit.json").write_text(json_text(doc, indent=1))
     figure(args.out / "fig5_fit.png", fit, sweeps(fit, base))
     lines = ["| case | frequency (Hz) | paper (Hz) | error | phase error (rad) |", "|---|---|---|---|---|"]
     lines += [
@@ -121,7 +121,7 @@ def main(argv=None) -> dict:
             ns, name = k.split(".")
             tree.setdefault(ns, {})[name] = round(v, 6)
         path = Path(str(resources.files("mtran_jax"))) / "settings_presets" / f"{args.preset}.json"
-        path.write_text(json.dumps(tree, indent=1) + "\n")
+        path.write_text(json_text(tree, indent=1) + "\n")
         print(f"preset: {path}")
     return doc
 

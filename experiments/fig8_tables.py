@@ -16,7 +16,6 @@ every configuration has all its generations).
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
@@ -26,6 +25,7 @@ import mtran_jax  # noqa: F401
 from mtran_jax import backends, evolve, genome, runner, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
 from mtran_jax.errors import MtranError
+from mtran_jax.runfolder import json_text
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),
@@ -118,7 +118,7 @@ def main(argv=None):
             "genome": genome.to_json(g),
             "settings": cfg,
         }
-        (args.out / name / "best.json").write_text(json.dumps(doc))
+        (args.out / name / "best.json").write_text(json_text(doc))
         rows.append(
             {
                 "config": name,
@@ -132,7 +132,7 @@ def main(argv=None):
                 "seeds": seeds,
             }
         )
-        print(json.dumps(rows[-1]), flush=True)
+        print(json_text(rows[-1]), flush=True)
     plot(args.out / "fig8_fitness.png", results)
     doc = {"settings_preset": args.settings, "settings": pairs, "backend": args.backend, "rows": rows}
     wheel_best = max(rows, key=lambda r: r["best_fitness"])["config"] == "wheel" if "wheel" in args.configs else None
@@ -143,7 +143,7 @@ def main(argv=None):
     measured = sorted(rows, key=lambda r: -r["speed_cm_s"])
     paper = sorted(rows, key=lambda r: -r["paper_speed_cm_s"])
     doc["claims"]["same speed order as Table IV"] = [r["config"] for r in measured] == [r["config"] for r in paper]
-    (args.out / "fig8_tables.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "fig8_tables.json").write_text(json_text(doc, indent=1))
     lines = [
         "| config | best fitness | frequency (Hz) | Table II (Hz) | speed (cm/s) | Table IV (cm/s) |",
         "|---|---|---|---|---|---|",

@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -25,6 +24,7 @@ from mtran_jax import analysis, fidelity, morphology, runner, settings, simulate
 from mtran_jax.cli import Parser, script
 from mtran_jax.errors import MtranError
 from mtran_jax.playback import compare, setup
+from mtran_jax.runfolder import json_text
 
 
 def plots(out: Path, morph, traj, dt, pert, base):
@@ -129,8 +129,8 @@ def main(argv=None):
     }
     plots(args.out, morph, base, dt, pert, base)
     result["terrains"] = compare(best["configuration"], g, tree, args.seconds, base.angles, joint=6)
-    (args.out / "gait_analysis.json").write_text(json.dumps(result, indent=1))
-    print(json.dumps({k: v for k, v in result.items() if k != "terrains"}, indent=1))
+    (args.out / "gait_analysis.json").write_text(json_text(result, indent=1))
+    print(json_text({k: v for k, v in result.items() if k != "terrains"}, indent=1))
 
 
 if __name__ == "__main__":

@@ -22,6 +22,7 @@ except ImportError:
 
 from mtran_jax import backends
 from mtran_jax.cli import Parser, script
+from mtran_jax.runfolder import json_text
 
 VARIANTS = {  # name: settings changed
     "table_iii": [],  # ω0 0.5π, Ts 1.9 (the defaults)
@@ -85,7 +86,7 @@ def main(argv=None) -> dict:
         "seconds": args.seconds,
         "rows": rows,
     }
-    (args.out / "motor_calibration.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "motor_calibration.json").write_text(json_text(doc, indent=1))
     print("\n".join(lines))
     return doc
 

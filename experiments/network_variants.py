@@ -6,7 +6,6 @@ neighbouring modules, against the free (global) GA on the same seeds, for config
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -14,6 +13,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, evolve, runner, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
+from mtran_jax.runfolder import json_text
 
 VARIANTS = {"global (free)": {}, "symmetric (§V-A)": {"ga.symmetric": True}, "local (§V-B)": {"ga.network": "local"}}
 
@@ -53,9 +53,9 @@ def main(argv=None):
                 "speed_cm_s": speeds,
             }
         )
-        print(json.dumps(rows[-1]), flush=True)
+        print(json_text(rows[-1]), flush=True)
     doc = {"config": args.config, "seeds": seeds, "settings_preset": args.settings, "settings": base, "rows": rows}
-    (args.out / "network_variants.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "network_variants.json").write_text(json_text(doc, indent=1))
     lines = ["| variant | best fitness per seed | mean | best speed per seed (cm/s) |", "|---|---|---|---|"]
     for r in rows:
         lines.append(

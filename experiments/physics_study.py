@@ -23,6 +23,7 @@ import mtran_jax  # noqa: F401
 from mtran_jax import fidelity, morphology, runner, runs, settings
 from mtran_jax.cli import Parser, at_least, script
 from mtran_jax.genome import Genome
+from mtran_jax.runfolder import json_text
 
 VARIANTS = {
     "timestep": [
@@ -69,7 +70,7 @@ def main(argv=None):
             "init": np.asarray(g.init).tolist(),
             "settings": frozen["settings"],
         }
-        (args.out / "genomes.json").write_text(json.dumps(doc))
+        (args.out / "genomes.json").write_text(json_text(doc))
         morph = morphology.parse(doc["configuration"])
     else:
         morph, doc, g = fidelity.load_genomes(args.genomes, args.top)
@@ -86,7 +87,7 @@ def main(argv=None):
                 ref = r
             row = {"setting": label, "pairs": pairs, **r, **fidelity.compare(ref, r)}
             rows.append(row)
-            print(json.dumps({k: row[k] for k in row if k not in ("fitness", "speed")}), flush=True)
+            print(json_text({k: row[k] for k in row if k not in ("fitness", "speed")}), flush=True)
         result["studies"][study] = rows
         lines += [
             f"### {study} (reference: {rows[0]['setting']})",
@@ -102,7 +103,7 @@ def main(argv=None):
                 f"{row['valid']}/{result['genomes']} |"
             )
         lines.append("")
-    (args.out / "physics_study.json").write_text(json.dumps(result, indent=1))
+    (args.out / "physics_study.json").write_text(json_text(result, indent=1))
     (args.out / "physics_study.md").write_text("\n".join(lines))
     print("\n".join(lines))
     jax.clear_caches()

@@ -12,7 +12,6 @@ angles along the CPG order.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +20,7 @@ import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
 from mtran_jax.cli import Parser, at_least, script
 from mtran_jax.errors import MtranError
+from mtran_jax.runfolder import json_text
 
 
 def floor_contacts(mjm, qpos: np.ndarray) -> np.ndarray:
@@ -97,9 +97,9 @@ def main(argv=None) -> dict:
     args.out.mkdir(parents=True, exist_ok=True)
     rows = [describe(b, args.settings, args.seconds, args.frames, args.out) for b in args.best]
     doc = {"settings": args.settings, "seconds": args.seconds, "rows": rows}
-    (args.out / "snapshots.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "snapshots.json").write_text(json_text(doc, indent=1))
     for r in rows:
-        print(json.dumps(r))
+        print(json_text(r))
     return doc
 
 

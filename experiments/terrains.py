@@ -12,13 +12,13 @@ side) and the amplitude of the gait's widest joint (does the CPG change its step
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import mtran_jax  # noqa: F401
 from mtran_jax import fidelity, runner, settings, simulate
 from mtran_jax.cli import Parser, script
 from mtran_jax.playback import compare, setup, widest_joint
+from mtran_jax.runfolder import json_text
 
 
 def table(name: str, joint: str, rows: list[dict]) -> list[str]:
@@ -60,7 +60,7 @@ def main(argv=None):
         name = morph.joint_names()[joint]
         doc["gaits"].append({"best": str(path), "configuration": morph.name, "joint": name, "rows": rows})
         lines += table(morph.name, name, rows)
-    (args.out / "terrains.json").write_text(json.dumps(doc, indent=1))
+    (args.out / "terrains.json").write_text(json_text(doc, indent=1))
     (args.out / "terrains.md").write_text("\n".join(lines))
     print("\n".join(lines))
 

@@ -26,6 +26,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, episode, fidelity, genome, mjcf, morphology, runner, settings, worlds
 from mtran_jax.cli import Parser, at_least, parse_seeds, script
+from mtran_jax.runfolder import json_text
 
 FRESH_KEY = 2**31 - 7  # the fresh worlds' key: no run's optimizer key folds into it
 
@@ -178,9 +179,9 @@ def main(argv=None) -> dict:
             "evolved_on": args.backend,
             "rows": rows,
         }
-        (args.out / "transfer.json").write_text(json.dumps(doc, indent=1))
+        (args.out / "transfer.json").write_text(json_text(doc, indent=1))
         (args.out / "transfer.md").write_text(table(rows, names) + "\n")
-        print(json.dumps(rows[-1]), flush=True)
+        print(json_text(rows[-1]), flush=True)
         return doc
 
     doc, judge = None, Judge(names, args.worlds)

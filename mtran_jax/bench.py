@@ -21,7 +21,6 @@ one part in a million) exceeds 5% is chaotic: judged on validity alone (``fideli
 
 from __future__ import annotations
 
-import json
 import os
 import platform
 import sys
@@ -32,7 +31,20 @@ import jax
 import mujoco
 import numpy as np
 
-from . import _env, backends, cpu_backend, episode, fidelity, genome, memory, mjcf, morphology, runner, settings
+from . import (
+    _env,
+    backends,
+    cpu_backend,
+    episode,
+    fidelity,
+    genome,
+    memory,
+    mjcf,
+    morphology,
+    runfolder,
+    runner,
+    settings,
+)
 from .cli import Parser, at_least, output_file
 from .errors import MtranError
 
@@ -252,7 +264,7 @@ def main(argv=None) -> dict:
     def save():
         if args.out:
             with open(output_file(args.out), "w") as f:
-                json.dump(result, f, indent=1)
+                f.write(runfolder.json_text(result, indent=1))
 
     save()  # an --out that cannot be written fails now, not after the timing
     pops = _populations(args, cfg)
@@ -267,7 +279,7 @@ def main(argv=None) -> dict:
                 if impl in row and "cpu" in row and "steps_per_s" in row[impl]:
                     row[f"{impl}_over_cpu"] = row[impl]["steps_per_s"] / row["cpu"]["steps_per_s"]
             result["rows"].append(row)
-            print(json.dumps(row), flush=True)
+            print(runfolder.json_text(row), flush=True)
             save()
     if gaits:
         backend = "cpu" if args.no_mjx else args.backends[0]

@@ -9,11 +9,9 @@ changes? Fig. 18).
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 
-from . import analysis, episode, mjcf, morphology, settings, simulate
+from . import analysis, episode, mjcf, morphology, runfolder, settings, simulate
 
 TERRAINS = ["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"]
 
@@ -71,7 +69,7 @@ def compare(config, g, tree, seconds, recorded, joint) -> list[dict]:
                     "amplitude_deg": float(np.degrees(np.ptp(tr.angles[len(tr.time) // 2 :, joint]))),
                 }
             )
-            print(json.dumps(rows[-1]), flush=True)
+            print(runfolder.json_text(rows[-1]), flush=True)
     return rows
 
 

@@ -9,11 +9,16 @@ EXPERIMENTS = Path(__file__).resolve().parents[1] / "experiments"
 GAITS = Path(__file__).resolve().parents[1] / "mtran_jax" / "gaits"
 
 
+def strict(text: str):
+    """JSON as any reader takes it: no NaN or Infinity (a term no valid gait had is null)."""
+    return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in an experiment's JSON"))
+
+
 def test_basic_cpg_runs_and_writes_its_figure_and_table(tmp_path):
     from experiments import basic_cpg
 
     basic_cpg.main(["--out", str(tmp_path), "--seconds", "2"])
-    d = json.loads((tmp_path / "basic_cpg.json").read_text())
+    d = strict((tmp_path / "basic_cpg.json").read_text())
     assert [r["case"] for r in d["rows"]] == ["stand-alone", "Case I", "Case II", "Case III"]
     assert (tmp_path / "fig5_basic_cpg.png").stat().st_size > 1000
 
@@ -23,7 +28,7 @@ def test_gait_analysis_runs_on_a_short_episode(tmp_path):
 
     best = GAITS / "four_legged_best.json"
     gait_analysis.main(["--best", str(best), "--out", str(tmp_path), "--seconds", "1.5"])
-    d = json.loads((tmp_path / "gait_analysis.json").read_text())
+    d = strict((tmp_path / "gait_analysis.json").read_text())
     assert len(d["terrains"]) == 12 and {"network", "disturbance", "legs_phase_rad"} <= set(d)
     assert (tmp_path / "fig9_fig11.png").exists() and (tmp_path / "fig12_disturbance.png").exists()
 
@@ -49,9 +54,9 @@ def test_fig8_tables_runs_at_a_tiny_size(tmp_path):
             "cpu",
         ]
     )
-    d = json.loads((tmp_path / "fig8_tables.json").read_text())
+    d = strict((tmp_path / "fig8_tables.json").read_text())
     assert d["rows"][0]["config"] == "thread" and (tmp_path / "fig8_fitness.png").exists()
-    best = json.loads((tmp_path / "thread" / "best.json").read_text())
+    best = strict((tmp_path / "thread" / "best.json").read_text())
     assert best["settings"]["episode"]["seconds"] == 0.45  # replays run under the run's own settings
 
 
@@ -130,7 +135,7 @@ def test_network_variants_runs_at_a_tiny_size(tmp_path):
             "cpu",
         ]
     )
-    d = json.loads((tmp_path / "network_variants.json").read_text())
+    d = strict((tmp_path / "network_variants.json").read_text())
     assert [r["variant"].split()[0] for r in d["rows"]] == ["global", "symmetric", "local"]
 
 
@@ -139,7 +144,7 @@ def test_connection_force_runs_on_a_short_episode(tmp_path):
 
     best = GAITS / "wheel_calibrated_best.json"
     connection_force.main(["--best", str(best), "--out", str(tmp_path), "--seconds", "1.0", "--terrains", "normal"])
-    rows = json.loads((tmp_path / "connection_force.json").read_text())["rows"]
+    rows = strict((tmp_path / "connection_force.json").read_text())["rows"]
     assert [r["controller"] for r in rows] == ["cpg", "playback"]
     assert all(0 < r["max_connection_force_N"] < 1000 for r in rows)  # the weld and sensors report real forces
 
@@ -149,7 +154,7 @@ def test_terrains_runs_on_a_short_episode(tmp_path):
 
     best = GAITS / "wheel_calibrated_best.json"
     terrains.main(["--best", str(best), "--settings", "calibrated", "--out", str(tmp_path), "--seconds", "1"])
-    d = json.loads((tmp_path / "terrains.json").read_text())
+    d = strict((tmp_path / "terrains.json").read_text())
     rows = d["gaits"][0]["rows"]
     assert [(r["terrain"], r["controller"]) for r in rows[:2]] == [("normal", "cpg"), ("normal", "playback")]
     assert len(rows) == 12 and all(r["amplitude_deg"] > 0 for r in rows)  # every run moves its widest joint
@@ -218,7 +223,7 @@ def test_physics_study_compares_levers_on_committed_gaits(tmp_path):
     genomes = EXPERIMENTS.parent / "mtran_jax" / "gaits" / "thread.json"
     args = ["--genomes", str(genomes), "--top", "2", "--seconds", "0.9", "--study", "levers", "--out", str(tmp_path)]
     physics_study.main(args)
-    rows = json.loads((tmp_path / "physics_study.json").read_text())["studies"]["levers"]
+    rows = strict((tmp_path / "physics_study.json").read_text())["studies"]["levers"]
     assert [r["setting"] for r in rows] == [label for label, _ in physics_study.VARIANTS["levers"]]
     assert rows[0]["keeps"] and rows[0]["median_rel_fitness_change"] == 0.0 and rows[0]["valid"] == 2
     assert not rows[1]["keeps"]  # one solver iteration breaks these gaits (0 of 8 valid at 15 s)
@@ -230,7 +235,7 @@ def test_f_layouts_evolves_each_guess_at_a_tiny_size(tmp_path):
 
     args = ["--out", str(tmp_path), "--seeds", "0", "--population", "4", "--generations", "1", "--seconds", "0.3"]
     f_layouts.main([*args, "--backend", "cpu"])
-    d = json.loads((tmp_path / "f_layouts.json").read_text())
+    d = strict((tmp_path / "f_layouts.json").read_text())
     assert [r["layout"] for r in d["rows"]] == ["spider_fore_aft", "spider_sideways"]
     assert all(r["modules"] == 5 for r in d["rows"]) and d["paper"]["speed_cm_s"] == 6.7
     assert "| spider_sideways | 5 |" in (tmp_path / "f_layouts.md").read_text()
