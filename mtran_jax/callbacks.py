@@ -4,6 +4,7 @@ time limit (and the signals, ``signals.Signals``)."""
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
@@ -151,6 +152,13 @@ class TimeLimit(Callback):
 
     def __init__(self, limit: float, started: float, start_generation: int):
         self.limit, self.started, self.start_generation = limit, started, start_generation
+
+    @staticmethod
+    def check(limit) -> None:
+        """A limit that is no positive number of seconds, refused before the run starts."""
+        number = isinstance(limit, int | float) and not isinstance(limit, bool)
+        if limit is not None and not (number and math.isfinite(limit) and limit > 0):
+            raise MtranError(f"time_limit {limit!r}: expected a positive number of seconds")
 
     def before(self, loop):
         now = time.time()

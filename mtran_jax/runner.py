@@ -345,9 +345,9 @@ def evolve(
     estimate); resuming continues it. SIGINT or SIGTERM stops it at the next generation boundary,
     checkpointed (``interrupted_at``; ``finished`` turns that into a KeyboardInterrupt), or during
     start-up at the next safe point (KeyboardInterrupt); ``signals``: a handler the caller installed
-    earlier (the CLI, before JAX loads). ``held``: the decorator's lock of the run folder, always released.
-    """
+    earlier (the CLI, before JAX loads). ``held``: the decorator's lock of the run folder, always released."""
     started, log = time.time(), log or (lambda s: None)
+    callbacks.TimeLimit.check(time_limit)
     if resume is not None:
         setup = _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, held)
     else:

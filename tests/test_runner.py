@@ -68,6 +68,13 @@ def test_a_run_stopped_by_its_time_limit_resumes_to_the_uninterrupted_result(tmp
     assert strip(resumed.history) == strip(full.history)
 
 
+@pytest.mark.parametrize("limit", [-1, 0, float("nan"), "10", True])
+def test_a_time_limit_that_is_no_positive_number_is_refused_before_the_run(tmp_path, limit):
+    with pytest.raises(MtranError, match=r"^time_limit .*: expected a positive number of seconds$"):
+        evolve("two_module", tmp_path / "r", tiny(), backend="cpu", time_limit=limit)
+    assert not (tmp_path / "r").exists()  # it waited out no start-up, and left no folder
+
+
 def test_resume_refuses_other_settings_and_out_refuses_overwrite(tmp_path):
     evolve("two_module", tmp_path / "r", tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
     with pytest.raises(MtranError, match="ga.s_rate"):
