@@ -15,6 +15,7 @@
 """
 
 import os
+import sys
 
 CPU_XLA_FLAGS = "--xla_cpu_use_fusion_emitters=false"
 DETERMINISTIC_FLAG = "--xla_gpu_deterministic_ops=true"
@@ -42,6 +43,30 @@ if "MUJOCO_GL" not in os.environ:
 
     if ctypes.util.find_library("EGL"):  # mujoco fails to import with MUJOCO_GL=egl and no libEGL
         os.environ["MUJOCO_GL"] = "egl"
+
+BAD_RENDERER = "invalid value for environment variable MUJOCO_GL"  # what `import mujoco` raises
+
+
+def renderer_line() -> str:
+    return f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}: not a renderer MuJoCo knows (egl, osmesa, glfw or disabled)"
+
+
+def _one_line_renderer(hook):
+    """A script imports mujoco at its top, before ``cli.script`` can catch what a MUJOCO_GL that names
+    no renderer raises: that error alone ends in one line and exit 2 instead of a traceback."""
+
+    def excepthook(kind, value, tb):
+        if not (issubclass(kind, RuntimeError) and str(value).startswith(BAD_RENDERER)):
+            return hook(kind, value, tb)
+        sys.stderr.write(f"{os.path.basename(sys.argv[0]) or 'python'}: error: {renderer_line()}\n")
+        sys.stderr.flush()
+        os._exit(2)
+
+    return excepthook
+
+
+if "MUJOCO_GL" in os.environ:
+    sys.excepthook = _one_line_renderer(sys.excepthook)
 
 
 def deterministic() -> bool:

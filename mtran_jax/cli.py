@@ -146,8 +146,8 @@ def backend_failure(e: BaseException) -> str | None:
     """One line where ``e`` came from JAX failing to start its backends (JAX_PLATFORMS naming a device
     this machine lacks, a broken CUDA install: asked again, JAX fails again) or from MuJoCo refusing
     MUJOCO_GL. None for any other fault (its traceback is kept)."""
-    if str(e).startswith("invalid value for environment variable MUJOCO_GL"):  # raised by `import mujoco`
-        return f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}: not a renderer MuJoCo knows (egl, osmesa, glfw or disabled)"
+    if str(e).startswith(_env.BAD_RENDERER):
+        return _env.renderer_line()
     if "jax" not in sys.modules:
         return None
     try:

@@ -432,3 +432,9 @@ def test_a_backend_jax_cannot_start_is_one_line(tmp_path):
     assert p.returncode == 2 and p.stderr.strip() == (
         "mtran validate: error: MUJOCO_GL=bogus: not a renderer MuJoCo knows (egl, osmesa, glfw or disabled)"
     )
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))  # a script imports mujoco at its top
+    p = subprocess.run([sys.executable, "experiments/terrains.py", "--best", THREAD_BEST, "--out", str(tmp_path)],
+                       cwd=root, capture_output=True, text=True, timeout=300, env=env)  # fmt: skip
+    assert p.returncode == 2 and p.stderr.strip() == (
+        "terrains.py: error: MUJOCO_GL=bogus: not a renderer MuJoCo knows (egl, osmesa, glfw or disabled)"
+    )
