@@ -38,7 +38,8 @@ if os.environ.get("MTRAN_DETERMINISTIC", "1") != "0" and "xla_gpu_deterministic_
     "XLA_FLAGS", ""
 ):
     os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {DETERMINISTIC_FLAG}".strip()
-if "MUJOCO_GL" not in os.environ:
+_USER_GL = "MUJOCO_GL" in os.environ
+if not _USER_GL:
     import ctypes.util
 
     if ctypes.util.find_library("EGL"):  # mujoco fails to import with MUJOCO_GL=egl and no libEGL
@@ -65,7 +66,7 @@ def _one_line_renderer(hook):
     return excepthook
 
 
-if "MUJOCO_GL" in os.environ:
+if _USER_GL:  # the EGL this module sets is one MuJoCo knows
     sys.excepthook = _one_line_renderer(sys.excepthook)
 
 
