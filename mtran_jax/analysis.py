@@ -57,14 +57,6 @@ def write_playback(path: str | Path, time_s: np.ndarray, angles: np.ndarray, nam
     return Path(path)
 
 
-def read_playback(path: str | Path) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    with open(path) as f:
-        rows = list(csv.reader(f))
-    names = rows[0][1:]
-    data = np.array(rows[1:], float)
-    return data[:, 0], data[:, 1:], names
-
-
 def plot_fitness(
     path: str | Path, histories: list[list[dict]], labels: list[str] | None = None, title: str = ""
 ) -> Path:
