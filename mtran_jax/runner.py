@@ -355,7 +355,7 @@ def evolve(
     cfg, seeds = setup.cfg, setup.seeds
     morph = morphology.parse(setup.config_data, _source(setup.config_data, config))
     b = setup.backend
-    log(f"mtran evolve: {morph.name}, backend {b} ({_where(b)}), {setup.optimizer}, output {setup.out}")
+    log(f"mtran evolve: {morph.name}, backend {b} ({_where(b)}), {_optimizer_text(setup)}, output {setup.out}")
     signals.check()
     sim, opt, step = _build(setup, morph)
     loop = Loop(
@@ -413,6 +413,15 @@ def _build(setup: Setup, morph) -> tuple:
     ep = episode.make_episode(mjm, morph, cfg)
     sim = make_backend(setup.backend, mjm, ep, t.run.devices, sizes)
     return sim, opt, _guarded(make_step(opt, sim, island, worlds.replicas(cfg, mjm, ep)), setup)
+
+
+def _optimizer_text(setup: Setup) -> str:
+    """The optimizer's name; for the ES, what an even es.population evaluates (the mean and pairs: 1 + 2k)."""
+    n = S.typed(setup.cfg).es.population
+    if setup.optimizer != "es" or n % 2:
+        return setup.optimizer
+    k = (n - 1) // 2
+    return f"es (es.population {n} evaluates {n - 1}: its mean and {k} antithetic pair{'s' * (k != 1)})"
 
 
 def _where(backend: str) -> str:

@@ -75,6 +75,13 @@ def test_a_time_limit_that_is_no_positive_number_is_refused_before_the_run(tmp_p
     assert not (tmp_path / "r").exists()  # it waited out no start-up, and left no folder
 
 
+def test_an_even_es_population_is_said_to_evaluate_one_fewer(tmp_path):
+    for n, said in ((4, "es (es.population 4 evaluates 3: its mean and 1 antithetic pair)"), (5, ", es, ")):
+        logs = []
+        r = evolve("two_module", None, tiny(**{"es.population": n}), backend="cpu", optimizer="es", log=logs.append)
+        assert said in logs[0] and r.history[0][0]["valid"] <= 1 + 2 * ((n - 1) // 2), logs
+
+
 def test_resume_refuses_other_settings_and_out_refuses_overwrite(tmp_path):
     evolve("two_module", tmp_path / "r", tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
     with pytest.raises(MtranError, match="ga.s_rate"):
