@@ -9,7 +9,8 @@
   costs speed, see docs/benchmarks) unless MTRAN_DETERMINISTIC=0. It changes nothing on the CPU and
   does not reach Warp's kernels. ``mtran`` decides it per command before JAX starts
   (``set_deterministic``): on for ``--deterministic`` and the mjx backend, off for warp.
-- Headless rendering through EGL where libEGL exists, unless MUJOCO_GL is set.
+- Headless rendering through EGL where libEGL exists, unless MUJOCO_GL is set; a MUJOCO_GL the
+  user set that names no renderer ends a script's top-level ``import mujoco`` in one line, exit 2.
 - ``mtran evolve`` keeps JAX's compiled programs on disk (``compilation_cache``), so a second run of
   the same shapes loads them instead of compiling.
 """
