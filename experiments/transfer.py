@@ -26,6 +26,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, episode, fidelity, genome, mjcf, morphology, runner, settings, worlds
 from mtran_jax.cli import Parser, at_least, parse_seeds, script
+from mtran_jax.errors import MtranError
 from mtran_jax.runfolder import json_text
 
 FRESH_KEY = 2**31 - 7  # the fresh worlds' key: no run's optimizer key folds into it
@@ -164,6 +165,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--best-backend", choices=backends.NAMES, help="the backend the --best gaits evolved on")
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset")
     args = ap.parse_args(argv)
+    if args.generations == 0 and not args.best:  # it would judge nothing and write an empty table
+        raise MtranError("--generations 0 judges the --best gaits only: give --best, or generations to evolve")
     args.out.mkdir(parents=True, exist_ok=True)
     names = [b for b in args.eval_backends if b != "warp" or backends.warp_available()]
     base = settings.load(args.settings)

@@ -104,6 +104,7 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
     ),
     (["experiments/fig8_tables.py", "--configs", "wheel", "wheel"], "argument --configs: wheel given twice"),
     (["experiments/transfer.py", "--set", "a=1"], "--set a=1 (did you mean --settings?"),  # not a file 'a=1'
+    (["experiments/transfer.py", "--generations", "0"], "--generations 0 judges the --best gaits only"),  # empty table
     (
         ["experiments/fig8_tables.py", "--set", "ga.s_rate=0.2", "--set", "ga.s_rate = 0.3"],
         "argument --set: ga.s_rate given twice (ga.s_rate=0.2 and ga.s_rate=0.3)",  # the later would win
