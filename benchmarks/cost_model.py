@@ -19,8 +19,7 @@ import jax
 import mtran_jax  # noqa: F401
 from mtran_jax import bench, episode, genome, mjcf, morphology, settings
 from mtran_jax.cli import Parser, at_least, script
-from mtran_jax.errors import MtranError, read_json
-from mtran_jax.runfolder import json_text
+from mtran_jax.errors import MtranError, json_text, read_json
 
 
 def chain(n: int) -> morphology.Morphology:

@@ -20,7 +20,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, fidelity, settings
 from mtran_jax.cli import Parser, at_least, script
-from mtran_jax.runfolder import json_text
+from mtran_jax.errors import json_text
 
 
 def summary(r: dict) -> dict:

@@ -17,8 +17,8 @@ import jax.numpy as jnp
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, identify, mjcf, morphology, runner, settings, simulate
 from mtran_jax.cli import Parser, script, seed
+from mtran_jax.errors import json_text
 from mtran_jax.genome import Genome
-from mtran_jax.runfolder import json_text
 
 PAPER = identify.PAPER
 

@@ -15,7 +15,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
 from mtran_jax.cli import Parser, script, settings_help
-from mtran_jax.runfolder import json_text
+from mtran_jax.errors import json_text
 
 MAGNET_N = 83.0  # Table III connecting force
 

@@ -24,7 +24,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, evolve, morphology, runner, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
-from mtran_jax.runfolder import json_text
+from mtran_jax.errors import json_text
 
 PAPER = {"frequency_hz": 1.21, "speed_cm_s": 6.7}
 

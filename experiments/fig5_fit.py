@@ -17,7 +17,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import identify, runner, settings
 from mtran_jax.cli import Parser, at_least, script, seed
-from mtran_jax.runfolder import json_text
+from mtran_jax.errors import json_text
 
 
 def sweeps(fit: identify.Fit, base, points: int = 7) -> dict:

@@ -24,8 +24,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, evolve, genome, runner, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
-from mtran_jax.errors import MtranError
-from mtran_jax.runfolder import json_text
+from mtran_jax.errors import MtranError, json_text
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),

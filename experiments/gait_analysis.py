@@ -22,9 +22,8 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, fidelity, morphology, runner, settings, simulate
 from mtran_jax.cli import Parser, script
-from mtran_jax.errors import MtranError
+from mtran_jax.errors import MtranError, json_text
 from mtran_jax.playback import compare, setup
-from mtran_jax.runfolder import json_text
 
 
 def plots(out: Path, morph, traj, dt, pert, base):

@@ -22,8 +22,8 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import fidelity, morphology, runner, runs, settings
 from mtran_jax.cli import Parser, at_least, script
+from mtran_jax.errors import json_text
 from mtran_jax.genome import Genome
-from mtran_jax.runfolder import json_text
 
 VARIANTS = {
     "timestep": [

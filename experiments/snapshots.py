@@ -19,8 +19,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
 from mtran_jax.cli import Parser, at_least, script
-from mtran_jax.errors import MtranError
-from mtran_jax.runfolder import json_text
+from mtran_jax.errors import MtranError, json_text
 
 
 def floor_contacts(mjm, qpos: np.ndarray) -> np.ndarray:

@@ -17,8 +17,8 @@ from pathlib import Path
 import mtran_jax  # noqa: F401
 from mtran_jax import fidelity, runner, settings, simulate
 from mtran_jax.cli import Parser, script
+from mtran_jax.errors import json_text
 from mtran_jax.playback import compare, setup, widest_joint
-from mtran_jax.runfolder import json_text
 
 
 def table(name: str, joint: str, rows: list[dict]) -> list[str]:

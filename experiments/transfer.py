@@ -26,8 +26,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, episode, fidelity, genome, mjcf, morphology, runner, settings, worlds
 from mtran_jax.cli import Parser, at_least, parse_seeds, script
-from mtran_jax.errors import MtranError
-from mtran_jax.runfolder import json_text
+from mtran_jax.errors import MtranError, json_text
 
 FRESH_KEY = 2**31 - 7  # the fresh worlds' key: no run's optimizer key folds into it
 

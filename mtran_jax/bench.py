@@ -41,12 +41,11 @@ from . import (
     memory,
     mjcf,
     morphology,
-    runfolder,
     runner,
     settings,
 )
 from .cli import Parser, at_least, output_file
-from .errors import MtranError
+from .errors import MtranError, json_text
 
 # the default gaits a lever must keep: the committed evolved gaits of (a), the thread and the wheel, 8 each
 GAITS = [str(resources.files("mtran_jax").joinpath("gaits", f"{c}.json")) for c in ("four_legged", "thread", "wheel")]
@@ -264,7 +263,7 @@ def main(argv=None) -> dict:
     def save():
         if args.out:
             with open(output_file(args.out), "w") as f:
-                f.write(runfolder.json_text(result, indent=1))
+                f.write(json_text(result, indent=1))
 
     save()  # an --out that cannot be written fails now, not after the timing
     pops = _populations(args, cfg)
@@ -279,7 +278,7 @@ def main(argv=None) -> dict:
                 if impl in row and "cpu" in row and "steps_per_s" in row[impl]:
                     row[f"{impl}_over_cpu"] = row[impl]["steps_per_s"] / row["cpu"]["steps_per_s"]
             result["rows"].append(row)
-            print(runfolder.json_text(row), flush=True)
+            print(json_text(row), flush=True)
             save()
     if gaits:
         backend = "cpu" if args.no_mjx else args.backends[0]

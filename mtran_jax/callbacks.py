@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from . import distributed, runfolder
-from .errors import MtranError
+from .errors import MtranError, json_text
 from .loop import Loop
 from .signals import Signals  # noqa: F401  (a callback too: it stops the loop)
 
@@ -38,7 +38,7 @@ def write_metrics(out: Path, seeds: list[int], history: list[list[dict]], genera
             folder.mkdir(exist_ok=True)
         except OSError as e:
             raise MtranError(f"{folder}: cannot make the folder ({e.strerror})") from None
-        text = "".join(runfolder.json_text(h) + "\n" for h in history[r])
+        text = "".join(json_text(h) + "\n" for h in history[r])
         runfolder.write(folder / "metrics.jsonl", text, generation)
 
 

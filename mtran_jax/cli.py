@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 from . import _env
-from .errors import MtranError, read_json
+from .errors import MtranError, json_text, read_json
 from .settings import CHOICES, presets
 
 DEFAULT_JOB = {"config": "four_legged", "ga.population": 40, "ga.generations": 50}
@@ -355,7 +355,7 @@ def cmd_simulate(args) -> int:
     import jax
     import numpy as np
 
-    from . import analysis, episode, genome, mjcf, runfolder, simulate
+    from . import analysis, episode, genome, mjcf, simulate
     from . import settings as S
 
     if args.genome and args.seed is not None:
@@ -381,7 +381,7 @@ def cmd_simulate(args) -> int:
     metrics, traj = simulate.run(mjm, ep, g)
     doc = {k: float(np.asarray(getattr(metrics, k))) for k in metrics._fields}
     doc["speed_cm_s"] = analysis.speed_cm_s(traj.com, ep.seconds) if doc["valid"] else float("nan")
-    (out / "metrics.json").write_text(runfolder.json_text(doc, indent=1))  # a failed episode's terms: null
+    (out / "metrics.json").write_text(json_text(doc, indent=1))  # a failed episode's terms: null
     names = morph.joint_names()
     header = [
         "time_s",
@@ -399,7 +399,7 @@ def cmd_simulate(args) -> int:
         from . import render
 
         render.video(mjm, traj.qpos[::4], out / "video.mp4", fps=17)
-    print(runfolder.json_text(doc))
+    print(json_text(doc))
     if not doc["valid"]:  # its files are written all the same: the trajectory shows where it went wrong
         print(
             "mtran simulate: error: the episode failed (non-finite physics, or past episode.com_height_limit or "

@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import runfolder
-from .errors import MtranError, read_json
+from .errors import MtranError, json_text, read_json
 from .runfolder import read_history
 
 
@@ -65,7 +64,7 @@ def compare(folders: list[str | Path], out: str | Path) -> dict:
     }
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "compare.json").write_text(runfolder.json_text(doc, indent=1))
+    (out / "compare.json").write_text(json_text(doc, indent=1))
     lines = ["| run | generations | best fitness | at | cm/s | Hz | final mean |", "|---|---|---|---|---|---|---|"]
     lines += [
         f"| {r['run']} | {r['generations']} | {r['best_fitness']:.1f} | {r['at_generation']} | {r['speed_cm_s']:.1f} | "

@@ -1,7 +1,8 @@
-"""The one exception type users see: a clear one-line message, no traceback; and reading a user's
-JSON file through it."""
+"""The one exception type users see: a clear one-line message, no traceback; reading a user's JSON
+file through it, and the one JSON writer (strict JSON: no NaN)."""
 
 import json
+import math
 from pathlib import Path
 
 
@@ -84,3 +85,19 @@ def read_bytes(path: str | Path, error=None) -> bytes:
 def read_json(path: str | Path, error=None):
     """The decoded JSON file at ``path`` through ``read_bytes`` and ``decode_json``."""
     return decode_json(read_bytes(path, error), str(path)[:200], error)
+
+
+def json_text(doc, **kw) -> str:
+    """JSON text of ``doc`` with each non-finite float written as null (JSON has no NaN or Infinity: a
+    generation with no valid individual has no speed; ``runfolder.read_history`` reads it back as NaN)."""
+    return json.dumps(_finite(doc), allow_nan=False, **kw)
+
+
+def _finite(x):
+    if isinstance(x, float):
+        return x if math.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_finite(v) for v in x]
+    return x

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import analysis, episode, mjcf, morphology, runfolder, settings, simulate
+from . import analysis, episode, mjcf, morphology, settings, simulate
+from .errors import json_text
 
 TERRAINS = ["normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"]
 
@@ -69,7 +70,7 @@ def compare(config, g, tree, seconds, recorded, joint) -> list[dict]:
                     "amplitude_deg": float(np.degrees(np.ptp(tr.angles[len(tr.time) // 2 :, joint]))),
                 }
             )
-            print(runfolder.json_text(rows[-1]), flush=True)
+            print(json_text(rows[-1]), flush=True)
     return rows
 
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import analysis, episode, genome, mjcf, runfolder, simulate
+from . import analysis, episode, genome, mjcf, simulate
+from .errors import json_text
 from .settings import typed
 
 
@@ -46,7 +47,7 @@ def write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool
             "genome": genome.to_json(g),
             "settings": cfg,
         }
-        (folder / "best.json").write_text(runfolder.json_text(doc, indent=1))
+        (folder / "best.json").write_text(json_text(doc, indent=1))
         analysis.write_playback(folder / "playback.csv", traj.time, traj.angles, morph.joint_names())
         analysis.plot_trajectory(folder / "gait.png", traj, morph.joint_names(), f"{morph.name}: best gait")
         if multi:

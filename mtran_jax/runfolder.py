@@ -5,7 +5,6 @@ only the files and folders a run writes, never a user's own. Its metrics.jsonl i
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import socket
@@ -24,22 +23,6 @@ HISTORY_KEYS = ("generation", "best", "mean", "speed", "frequency")  # what ever
 UNDEFINED_KEYS = ("length", "width", "loss", "frequency", "speed")  # NaN where no individual was valid
 
 
-def json_text(doc, **kw) -> str:
-    """JSON text of ``doc`` with each non-finite float written as null (JSON has no NaN or Infinity: a
-    generation with no valid individual has no speed); ``read_history`` reads null back as NaN."""
-    return json.dumps(_finite(doc), allow_nan=False, **kw)
-
-
-def _finite(x):
-    if isinstance(x, float):
-        return x if math.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_finite(v) for v in x]
-    return x
-
-
 def read_history(f: Path) -> list[dict]:
     """The rows of a metrics.jsonl (a JSON object per generation); a damaged file is one line naming it."""
     try:
@@ -56,7 +39,7 @@ def read_history(f: Path) -> list[dict]:
             row = json.loads(line)
         except (ValueError, RecursionError):
             raise MtranError(f"{f}: line {k} is not JSON") from None
-        if isinstance(row, dict):  # null: a term no valid individual had (``json_text``)
+        if isinstance(row, dict):  # null: a term no valid individual had (``errors.json_text``)
             row = {key: float("nan") if v is None and key in UNDEFINED_KEYS else v for key, v in row.items()}
         number = lambda v: isinstance(v, int | float) and not isinstance(v, bool)  # noqa: E731
         missing = [key for key in HISTORY_KEYS if not (isinstance(row, dict) and number(row.get(key)))]
