@@ -8,7 +8,8 @@ repeatability across processes and through a resume.
 from pathlib import Path
 
 from mtran_jax.cli import Parser, script
-from mtran_jax.errors import MtranError, json_text, read_history
+from mtran_jax.errors import MtranError, json_text
+from mtran_jax.runfolder import read_history
 
 
 def rows(folder: str) -> list[dict]:

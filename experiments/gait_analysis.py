@@ -82,9 +82,11 @@ def main(argv=None):
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     _, best, g = fidelity.load_best(args.best)
-    if morphology.layout(best["configuration"]) != morphology.layout("four_legged"):  # CPGs 6, 8, its legs
-        name = morphology.load(best["configuration"]).name
-        raise MtranError(f"--best {args.best}: a gait of {name}; these figures are of configuration (a), four_legged")
+    robot = morphology.load(best["configuration"])
+    if morphology.layout(robot) != morphology.layout("four_legged"):  # its figures read CPGs 6, 8 and its legs
+        raise MtranError(
+            f"--best {args.best}: a gait of {robot.name}; these figures are of configuration (a), four_legged"
+        )
     # a run's best.json carries its settings; --set on top
     tree = settings.override(settings.load(args.settings, best.get("settings")), args.set)
     morph, mjm, ep = setup(best["configuration"], args.seconds, base=tree)

@@ -66,9 +66,9 @@ class Checkpoints:
 
     def restore(self, like: Any) -> tuple[int, Any, dict, list[str]]:
         """(step, state, meta, warnings) of the newest checkpoint that reads back whole; the damaged
-        steps newer than it stay in ``self.damaged`` for ``set_aside``."""
+        steps skipped on the way stay in ``self.damaged`` for ``set_aside``."""
         abstract = jax.tree.map(ocp.utils.to_shape_dtype_struct, jax.tree.map(np.asarray, like))
-        warnings, damaged = [], []
+        warnings, why, self.damaged = [], [], []
         for step in reversed(self.steps()):
             try:
                 with contextlib.redirect_stderr(io.StringIO()):  # a damaged file: its reader threads print tracebacks
@@ -78,14 +78,14 @@ class Checkpoints:
                     )
                 if r.meta is None or "history" not in r.meta:
                     raise ValueError("no run metadata")
-                self.damaged = [int(d.split()[0]) for d in damaged]
                 return step, jax.tree.map(np.asarray, r.state), r.meta, warnings
             except Exception as e:  # a damaged checkpoint: report it and use the one before
                 with contextlib.redirect_stderr(io.StringIO()):
                     gc.collect()  # its failed reader tasks, collected (and printed) here, not later
-                damaged.append(f"{step} ({type(e).__name__})")
-                warnings.append(f"checkpoint {damaged[-1]} in {self.dir} is damaged; using an earlier one")
-        raise MtranError(f"{self.dir}: no readable checkpoint" + (f": {', '.join(damaged)} damaged" if damaged else ""))
+                self.damaged.append(step)
+                why.append(f"{step} ({type(e).__name__})")
+                warnings.append(f"checkpoint {why[-1]} in {self.dir} is damaged; using an earlier one")
+        raise MtranError(f"{self.dir}: no readable checkpoint" + (f": {', '.join(why)} damaged" if why else ""))
 
     def set_aside(self) -> str | None:
         """A resume moves the damaged checkpoints that ``restore`` skipped to ``damaged_checkpoints/``

@@ -124,22 +124,27 @@ def script(main) -> None:
     prog = Path(sys.argv[0]).name
     try:
         main()
-    except MtranError as e:
-        print(f"{prog}: error: {e}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except OSError as e:
-        if e.filename is None:
-            raise
-        print(f"{prog}: error: {file_error(e)}", file=sys.stderr)
-        raise SystemExit(2) from None
-    except (RuntimeError, AssertionError) as e:
-        if (why := backend_failure(e)) is None:
-            raise
-        print(f"{prog}: error: {why}", file=sys.stderr)
-        raise SystemExit(2) from None
     except KeyboardInterrupt as e:  # Ctrl-C, or a run that a signal stopped (runner.finished says where)
         print(f"{prog}: interrupted{f': {e}' if str(e) else ''}", file=sys.stderr)
         raise SystemExit(130) from None
+    except Exception as e:
+        if (line := bad_input(e)) is None:
+            raise
+        print(f"{prog}: error: {line}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def bad_input(e: Exception) -> str | None:
+    """The one line for what is the user's input or machine, not a fault of the tool: an MtranError, a
+    file the user named (an OSError with its file name), a JAX backend or a MUJOCO_GL that cannot start.
+    None for a fault (its traceback is kept)."""
+    if isinstance(e, MtranError):
+        return str(e)
+    if isinstance(e, OSError):
+        return None if e.filename is None else file_error(e)
+    if isinstance(e, RuntimeError | AssertionError):
+        return backend_failure(e)
+    return None
 
 
 def backend_failure(e: BaseException) -> str | None:
@@ -683,22 +688,14 @@ def main(argv=None) -> int:
 
             cpu_only()
         return args.func(args)
-    except MtranError as e:
-        print(f"mtran {args.cmd}: error: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        if e.filename is None:  # not a file of the user's: a fault, with its traceback
-            raise
-        print(f"mtran {args.cmd}: error: {file_error(e)}", file=sys.stderr)
-        return 2
-    except (RuntimeError, AssertionError) as e:
-        if (why := backend_failure(e)) is None:
-            raise
-        print(f"mtran {args.cmd}: error: {why}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print(f"mtran {args.cmd}: interrupted", file=sys.stderr)
         return 130
+    except Exception as e:
+        if (line := bad_input(e)) is None:
+            raise
+        print(f"mtran {args.cmd}: error: {line}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -32,10 +32,10 @@ def decode_json(text_or_bytes, source: str, error=None):
         raise error(f"{source}: larger than {MAX_BYTES // 2**20} MiB")
     if isinstance(data, bytes):
         try:
-            data = data.decode("utf-8-sig")  # as some editors save UTF-8
+            data = data.decode("utf-8")
         except UnicodeDecodeError as e:
             raise error(f"{source}: not UTF-8 text (byte {e.start})") from None
-    data = data.removeprefix("\ufeff")
+    data = data.removeprefix("\ufeff")  # a byte-order mark, as some editors save UTF-8
     depth = nest = 0
     for ch in data:  # bounded nesting before the recursive parser sees it (strings may hold brackets: an over-count)
         if ch in "[{":

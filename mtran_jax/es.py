@@ -35,13 +35,19 @@ class ESState(NamedTuple):
     key: jax.Array
 
 
+def evaluated(population: int) -> int:
+    """How many of an ``es.population`` the ES evaluates: its mean and antithetic pairs, 1 + 2k."""
+    return 1 + 2 * ((population - 1) // 2)
+
+
 def make_config(cfg, mask) -> ESConfig:
     from .genome import bounds
 
     lo, hi = bounds(cfg)
     es = typed(cfg).es
-    pop = 1 + 2 * ((es.population - 1) // 2)
-    return ESConfig(pop, es.sigma, es.learning_rate, es.weight_scale, lo, hi, np.asarray(mask, np.int8))
+    return ESConfig(
+        evaluated(es.population), es.sigma, es.learning_rate, es.weight_scale, lo, hi, np.asarray(mask, np.int8)
+    )
 
 
 def _optimizer(cfg: ESConfig):

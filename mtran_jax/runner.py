@@ -27,6 +27,7 @@ from . import (
     checkpoint,
     distributed,
     episode,
+    es,
     memory,
     mjcf,
     morphology,
@@ -418,10 +419,11 @@ def _build(setup: Setup, morph) -> tuple:
 def _optimizer_text(setup: Setup) -> str:
     """The optimizer's name; for the ES, what an even es.population evaluates (the mean and pairs: 1 + 2k)."""
     n = S.typed(setup.cfg).es.population
-    if setup.optimizer != "es" or n % 2:
+    m = es.evaluated(n)
+    if setup.optimizer != "es" or m == n:
         return setup.optimizer
-    k = (n - 1) // 2
-    return f"es (es.population {n} evaluates {n - 1}: its mean and {k} antithetic pair{'s' * (k != 1)})"
+    k = (m - 1) // 2
+    return f"es (es.population {n} evaluates {m}: its mean and {k} antithetic pair{'s' * (k != 1)})"
 
 
 def _where(backend: str) -> str:

@@ -79,7 +79,7 @@ def test_an_even_es_population_is_said_to_evaluate_one_fewer(tmp_path):
     for n, said in ((4, "es (es.population 4 evaluates 3: its mean and 1 antithetic pair)"), (5, ", es, ")):
         logs = []
         r = evolve("two_module", None, tiny(**{"es.population": n}), backend="cpu", optimizer="es", log=logs.append)
-        assert said in logs[0] and r.history[0][0]["valid"] <= 1 + 2 * ((n - 1) // 2), logs
+        assert said in logs[0] and r.history[0][0]["valid"] == {4: 3, 5: 5}[n], logs  # every one valid here
 
 
 def test_resume_refuses_other_settings_and_out_refuses_overwrite(tmp_path):
