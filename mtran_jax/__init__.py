@@ -4,10 +4,14 @@ The names below load on first use, so that ``mtran`` installs its signal handler
 flags before JAX, XLA and MuJoCo load.
 """
 
-import importlib
+from . import _startup
 
-from . import _env  # noqa: F401  (sets XLA_FLAGS / MUJOCO_GL before jax and mujoco load)
-from .errors import ConfigurationError, MtranError
+_startup.guard()  # started as `mtran`: a signal during the imports below is one line, not a traceback
+
+import importlib  # noqa: E402
+
+from . import _env  # noqa: E402, F401  (sets XLA_FLAGS / MUJOCO_GL before jax and mujoco load)
+from .errors import ConfigurationError, MtranError  # noqa: E402
 
 _LAZY = {
     "Morphology": "morphology",

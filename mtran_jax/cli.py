@@ -422,8 +422,8 @@ def _intended_backend(args) -> str:
         return args.backend
     if args.resume:
         try:
-            return json.loads((Path(args.resume) / "config.json").read_text())["backend"]
-        except (OSError, ValueError, KeyError, TypeError):
+            return read_json(Path(args.resume) / "config.json")["backend"]
+        except (MtranError, KeyError, TypeError):
             return "auto"  # evolve reports the bad folder
     from .settings import typed
 
@@ -444,7 +444,7 @@ def _resume(args, log):
             raise MtranError(f"--resume {args.resume}: {why}")
         from . import settings as S
 
-        saved = json.loads((Path(args.resume) / "config.json").read_text())["settings"]
+        saved = read_json(Path(args.resume) / "config.json")["settings"]
         frozen = S.load(saved=saved, source=f"--resume {args.resume}: config.json")
         cfg = _settings(args, frozen)  # the run's own settings, with what the user changed on top
     return runner.evolve(
@@ -501,6 +501,15 @@ def _new_run(args, log):
     )
 
 
+def _go_on(out: Path) -> str:
+    """How a stopped run goes on: the resume command (shell-quoted, to paste back), or the same again."""
+    import shlex
+
+    if (out / "config.json").exists():
+        return f"resume with mtran evolve --resume {shlex.quote(str(out))}"
+    return "run the same command again"
+
+
 def cmd_evolve(args) -> int:
     from . import distributed, runner
 
@@ -517,19 +526,16 @@ def cmd_evolve(args) -> int:
     log = (lambda s: print(s, file=sys.stderr)) if distributed.is_primary() else (lambda s: None)
     if args.time_limit is not None and not 0 < args.time_limit < float("inf"):
         raise MtranError(f"--time-limit {args.time_limit}: expected a positive number of seconds")
+    out = Path(args.resume or args.out or f"runs/{Path(str(args.config or DEFAULT_JOB['config'])).stem}")
+    args.signals.say = lambda s: log(f"mtran evolve: {s}")
+    args.signals.on_abort.append(lambda: print(f"mtran evolve: stopped at once: {_go_on(out)}", file=sys.stderr))
     try:
         res = _resume(args, log) if args.resume else _new_run(args, log)
-    except KeyboardInterrupt:  # during start-up or a second Ctrl-C: the last complete checkpoint stays
-        out = Path(args.resume or args.out or f"runs/{Path(str(args.config or DEFAULT_JOB['config'])).stem}")
-        again = (
-            f"resume with mtran evolve --resume {out}"
-            if (out / "config.json").exists()
-            else "run the same command again"
-        )
-        print(f"mtran evolve: interrupted: {again}", file=sys.stderr)
+    except KeyboardInterrupt:  # during start-up: the last complete checkpoint stays
+        print(f"mtran evolve: interrupted: {_go_on(out)}", file=sys.stderr)
         return 130
     if res.interrupted_at is not None:
-        where = f": resume with mtran evolve --resume {res.out}" if res.out is not None else ""
+        where = f": {_go_on(res.out)}" if res.out is not None else ""
         print(f"mtran evolve: stopped by a signal at generation {res.interrupted_at}{where}", file=sys.stderr)
         return 130
     best = res.best if distributed.is_primary() else []
@@ -678,10 +684,11 @@ def main(argv=None) -> int:
         args = argparse.Namespace(cmd="bench", func=cmd_bench, rest=argv[1:])
     else:
         args = parser().parse_args(argv)
-    if args.cmd == "evolve":  # Ctrl-C and SIGTERM only set a flag from here on (JAX and XLA load later)
-        from .signals import Signals
+    from .signals import Interrupts, Signals
 
-        args.signals = Signals()
+    # Ctrl-C and SIGTERM: for evolve only a flag from here on (JAX and XLA load later), for the other
+    # commands a KeyboardInterrupt (nothing of theirs needs a checkpoint)
+    args.signals = Signals() if args.cmd == "evolve" else Interrupts()
     try:
         if args.cmd in ("validate", "show", "export-mjcf", "simulate"):  # MuJoCo C only: leave any GPU alone
             from .runner import cpu_only
@@ -696,6 +703,8 @@ def main(argv=None) -> int:
             raise
         print(f"mtran {args.cmd}: error: {line}", file=sys.stderr)
         return 2
+    finally:
+        args.signals.restore()
 
 
 if __name__ == "__main__":

@@ -3,6 +3,8 @@ file through it, and the one JSON writer (strict JSON: no NaN)."""
 
 import json
 import math
+import os
+import stat
 from pathlib import Path
 
 
@@ -68,16 +70,22 @@ def decode_json(text_or_bytes, source: str, error=None):
 
 
 def read_bytes(path: str | Path, error=None) -> bytes:
-    """The bytes of the file at ``path``; a missing, unreadable, over-long-named one or a folder is
-    ``error`` (default MtranError) naming it."""
+    """The bytes of the regular file at ``path``; a missing, unreadable, over-long-named one, a folder or
+    anything but a regular file (a FIFO would block for ever) is ``error`` (default MtranError) naming it."""
     error = error or MtranError
     if str(path) == "":
         raise error("an empty file name")
-    try:
-        if Path(path).is_dir():
-            raise error(f"{path}: a folder, not a file")
-        with open(path, "rb") as f:
+    try:  # opened without blocking, then checked: a FIFO or a device would block the read (or never end)
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        with open(fd, "rb") as f:
+            mode = os.fstat(fd).st_mode
+            if stat.S_ISDIR(mode):
+                raise error(f"{path}: a folder, not a file")
+            if not stat.S_ISREG(mode):
+                raise error(f"{str(path)[:200]}: not a regular file (a FIFO, socket or device); give a file")
             return f.read(MAX_BYTES + 1)
+    except IsADirectoryError:
+        raise error(f"{path}: a folder, not a file") from None
     except OSError as e:
         raise error(f"{str(path)[:200]}: cannot read ({e.strerror})") from None
 

@@ -6,17 +6,26 @@ from __future__ import annotations
 
 import json
 import os
+import shlex
 import shutil
 import socket
 from pathlib import Path
 
-from .errors import MtranError, read_json
+from .errors import MtranError, decode_json, read_bytes, read_json
 
 RUN_FILES = ("config.json", "metrics.jsonl", "best.json", "fitness.png", "gait.png", "playback.csv")
 RUN_FILES += ("best_gait.mp4", "best_gait.gif")
 RUN_DIRS = ("checkpoints", "damaged_checkpoints")
 LOCK = ".mtran.lock"
 _CONFIG_KEYS = {"configuration", "settings", "seeds", "backend", "optimizer"}
+
+
+class _Unreadable(MtranError):
+    pass
+
+
+class _Damaged(MtranError):
+    pass
 
 
 HISTORY_KEYS = ("generation", "best", "mean", "speed", "frequency")  # what every metrics.jsonl row holds
@@ -94,18 +103,18 @@ def _fitness(doc) -> float:
 
 def not_a_run(out: Path, keys: set[str] = _CONFIG_KEYS) -> str | None:
     """Why ``out`` holds no run's config.json (None: it holds one, with the ``keys`` a run writes)."""
-    try:
-        doc = json.loads((out / "config.json").read_text())
-    except FileNotFoundError:
+    if out.exists() and not out.is_dir():
+        return "a file, not a run folder"
+    if not (out / "config.json").exists():
         if out.name.startswith("seed_") and is_run(out.parent):  # a seed of a --seeds batch
             return f"one seed of the batch {out.parent}, which holds the run (give that folder)"
         return "not a run folder (no config.json)"
-    except NotADirectoryError:
-        return "a file, not a run folder"
-    except OSError as e:
-        return f"config.json: cannot read ({e.strerror or e})"
-    except ValueError as e:
-        return f"config.json is damaged (not JSON: {str(e).splitlines()[0]})"
+    try:
+        doc = decode_json(read_bytes(out / "config.json", _Unreadable), "config.json", _Damaged)
+    except _Unreadable as e:
+        return str(e).replace(str(out / "config.json"), "config.json")
+    except _Damaged as e:
+        return f"config.json is damaged ({str(e).removeprefix('config.json: ')})"
     missing = sorted(keys - set(doc)) if isinstance(doc, dict) else sorted(keys)
     return f"config.json is not one a run wrote (no {', '.join(missing)})" if missing else None
 
@@ -133,7 +142,7 @@ def prepare(out: Path, force: bool) -> None:
         if is_run(out):
             if not force:
                 raise MtranError(
-                    f"{out} already holds a run: use --resume {out} to continue it, or --force to replace it"
+                    f"{out} already holds a run: use --resume {shlex.quote(str(out))} to continue it, or --force to replace it"
                 )
             for p in _owned(out):
                 shutil.rmtree(p) if p.is_dir() else p.unlink()
@@ -193,13 +202,20 @@ class Lock:
                 fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
             except FileExistsError:
                 holder = self._holder()
-                if holder and (holder.get("host") != me["host"] or _alive(int(holder.get("pid", -1)))):
+                if holder is None:  # perhaps being written this instant: never taken over unread
                     raise MtranError(
-                        f"{out} is in use by process {holder.get('pid')} on {holder.get('host')} "
+                        f"{self.path}: a damaged lock (no process id and host in it): if no run is using {out}, "
+                        "remove it"
+                    ) from None
+                if holder["host"] != me["host"] or _alive(holder["pid"]):
+                    raise MtranError(
+                        f"{out} is in use by process {holder['pid']} on {holder['host']} "
                         f"(if that process is gone, remove {self.path})"
                     ) from None
                 self.path.unlink(missing_ok=True)  # stale: its process is gone
                 continue
+            except OSError as e:
+                raise MtranError(f"{self.path}: cannot make the lock ({e.strerror or e})") from None
             with os.fdopen(fd, "w") as f:
                 json.dump(me, f)
             self.held = True
@@ -207,11 +223,14 @@ class Lock:
         raise MtranError(f"{out}: could not take the lock {self.path}")
 
     def _holder(self) -> dict | None:
+        """The lock's {pid, host}; None where it holds no such pair (damaged, unreadable, not a file)."""
         try:
-            doc = json.loads(self.path.read_text())
-            return doc if isinstance(doc, dict) else None
-        except (OSError, ValueError):
+            doc = decode_json(read_bytes(self.path), str(self.path))
+        except MtranError:
             return None
+        ok = isinstance(doc, dict) and isinstance(doc.get("host"), str)
+        pid = doc.get("pid") if ok else None
+        return doc if isinstance(pid, int) and not isinstance(pid, bool) and 0 < pid < 2**31 else None
 
     def release(self) -> None:
         if getattr(self, "held", False):

@@ -36,7 +36,7 @@ from . import (
     worlds,
 )
 from . import settings as S
-from .errors import MtranError
+from .errors import MtranError, read_json
 from .loop import Loop, init_state, make_step, train
 
 RESUMABLE = {"ga.generations", "run.devices"}  # settings a resumed run may change
@@ -170,12 +170,18 @@ def _releasing(fn):
     @functools.wraps(fn)
     def run(*args, signals=None, **kwargs):
         held: list = []
-        sig = signals or callbacks.Signals()
+        sig = signals or callbacks.Signals(kwargs.get("log"))
+
+        def release():
+            for lock in held:
+                lock.release()
+
+        sig.on_abort.insert(0, release)  # a second signal ends the process: the locks go first
         try:
             return fn(*args, **kwargs, signals=sig, held=held)
         finally:
-            for lock in held:
-                lock.release()
+            release()
+            sig.on_abort.remove(release)
             if signals is None:
                 sig.restore()
 
@@ -200,7 +206,7 @@ def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, h
     out = Path(resume)
     if why := runfolder.not_a_run(out):
         raise MtranError(f"--resume {out}: {why}")
-    frozen = json.loads((out / "config.json").read_text())
+    frozen = read_json(out / "config.json")
     if distributed.is_primary():
         held.append(runfolder.Lock(out))
     if cfg is None:

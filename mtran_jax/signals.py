@@ -3,26 +3,64 @@ JAX loads (it imports nothing of the package)."""
 
 from __future__ import annotations
 
+import os
 import signal
+import sys
 import threading
+from collections.abc import Callable
+
+STOPS = (signal.SIGINT, signal.SIGTERM)
 
 
 class Signals:
     """SIGINT and SIGTERM: the first only sets a flag (nothing is interrupted inside JAX, XLA or MuJoCo),
     which stops the loop at the next generation boundary (checkpointed) or, during start-up, at the next
-    safe point (``check``); a second SIGINT stops at once (the last complete checkpoint stays). Installed
-    by its maker, restored by ``restore``."""
+    safe point (``check``); a second one stops at once: ``on_abort`` runs (locks released, the line that
+    says how to go on), then the process ends with status 130 (the last complete checkpoint stays).
 
-    def __init__(self):
-        self.got, self.old = None, {}
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self.old[sig] = signal.signal(sig, self._handle)
+    A thread reads the signals from Python's wake-up file descriptor, which the C handler writes the
+    moment a signal arrives, so the first is acknowledged (``say``) and the second honoured within a
+    fraction of a second even while the main thread is inside a long compilation or simulation.
+    Installed by its maker (in the main thread; elsewhere it does nothing), restored by ``restore``."""
 
-    def _handle(self, sig, frame):
-        if self.got is not None and sig == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.got = sig
+    def __init__(self, say: Callable[[str], None] | None = None):
+        self.got, self.old, self.on_abort, self.say = None, {}, [], say
+        self._fds, self._old_fd = None, None
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for sig in STOPS:
+            self.old[sig] = signal.signal(sig, self._handle)
+        r, w = os.pipe()
+        os.set_blocking(w, False)
+        self._fds, self._old_fd = (r, w), signal.set_wakeup_fd(w, warn_on_full_buffer=False)
+        threading.Thread(target=self._watch, args=(r,), daemon=True, name="mtran-signals").start()
+
+    def _handle(self, sig, frame):  # Python's handler, run by the main thread: the watcher decides
+        self.got = self.got or sig
+
+    def _watch(self, r: int) -> None:
+        seen = 0
+        while chunk := _read(r):
+            for sig in chunk:
+                if sig not in STOPS:
+                    continue
+                seen += 1
+                self.got = self.got or sig
+                if seen == 1 and self.say:
+                    self.say(f"{signal.Signals(sig).name}: stopping at the next generation boundary, with a "
+                             "checkpoint (again: stop at once)")  # fmt: skip
+                elif seen > 1:
+                    self._abort()
+        os.close(r)
+
+    def _abort(self) -> None:
+        for f in self.on_abort:
+            try:
+                f()
+            except Exception:  # the process ends now whatever a clean-up does
+                pass
+        sys.stderr.flush()
+        os._exit(130)
 
     def check(self) -> None:
         """At a safe point of the start-up: a signal received so far stops the run here."""
@@ -40,9 +78,39 @@ class Signals:
         for sig, h in self.old.items():
             signal.signal(sig, h)
         self.old = {}
+        if self._fds is not None:
+            signal.set_wakeup_fd(self._old_fd)
+            os.close(self._fds[1])  # the watcher reads the end of its pipe and returns
+            self._fds = None
 
     def after(self, loop, metrics) -> None:
         pass
 
     def stopping(self, loop) -> None:
         pass
+
+
+class Interrupts:
+    """SIGINT and SIGTERM as a KeyboardInterrupt (a command that needs no checkpoint), until ``restore``."""
+
+    def __init__(self):
+        self.old = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in STOPS:
+                self.old[sig] = signal.signal(sig, _interrupt)
+
+    def restore(self) -> None:
+        for sig, h in self.old.items():
+            signal.signal(sig, h)
+        self.old = {}
+
+
+def _interrupt(sig, frame):
+    raise KeyboardInterrupt
+
+
+def _read(r: int) -> bytes:
+    try:
+        return os.read(r, 64)
+    except OSError:
+        return b""

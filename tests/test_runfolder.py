@@ -81,7 +81,7 @@ def test_a_damaged_config_json_is_named_on_resume_and_the_checkpoints_stay(tmp_p
     kept = sorted(p.name for p in (out / "checkpoints").iterdir())
     text = (out / "config.json").read_text()
     (out / "config.json").write_text(text[:40])  # cut short, e.g. by a full disk outside the run
-    with pytest.raises(MtranError, match=r"--resume .*r: config.json is damaged \(not JSON: "):
+    with pytest.raises(MtranError, match=r"--resume .*r: config.json is damaged \(not JSON "):
         runner.evolve(resume=out, generations=2, outputs=False)
     (out / "config.json").write_text('{"configuration": "two_module"}')
     with pytest.raises(
@@ -131,28 +131,106 @@ def test_sigterm_stops_at_a_generation_boundary_with_a_checkpoint_and_a_resume_l
     assert [h["generation"] for h in res.history[0]] == list(range(1, done + 2))
 
 
-@pytest.mark.parametrize("after", [0.2, 1.0, 3.0])
-def test_ctrl_c_during_start_up_is_one_line_and_leaves_a_folder_to_resume_or_none(tmp_path, after):
-    """Whatever the moment (Python start, JAX loading, the model, the first compile), one line, 130."""
+def _start_and_signal(args, log, after: float, sig=None, then=None):
+    """``mtran ARGS`` with its stderr in ``log``; ``after`` seconds after the tool's own code first runs
+    (``_startup``'s import, seen through Python's import-time log, whatever the machine's load), send
+    ``sig``, then (``then`` seconds later) a second one. Returns (status, stderr without the import log)."""
     import signal
     import subprocess
     import sys
     import time
 
+    env = os.environ | {"PYTHONPROFILEIMPORTTIME": "1"}
+    with open(log, "w") as err:
+        p = subprocess.Popen([sys.executable, "-m", "mtran_jax.cli", *args], stderr=err, env=env)
+        t0 = time.time()
+        while "mtran_jax._startup" not in log.read_text() and p.poll() is None and time.time() - t0 < 120:
+            time.sleep(0.005)
+        time.sleep(after)
+        p.send_signal(sig or signal.SIGINT)
+        if then is not None:
+            time.sleep(then)
+            p.send_signal(sig or signal.SIGINT)
+        p.wait(timeout=300)
+    lines = [x for x in log.read_text().splitlines() if not x.startswith("import time:")]
+    return p.returncode, "\n".join(lines)
+
+
+@pytest.mark.parametrize("after", [0.0, 0.05, 0.3, 1.0, 3.0])
+def test_ctrl_c_during_start_up_is_one_line_and_leaves_a_folder_to_resume_or_none(tmp_path, after):
+    """Whatever the moment from the tool's first line of code on (its imports, JAX loading, the model,
+    the first compile), one line, 130. Python's own start-up before it (the site module) is Python's."""
     out = tmp_path / "r"
     args = ["evolve", "two_module", "--backend", "mjx", "--population", "4", "--generations", "500"]
     args += ["--seconds", "0.15", "--out", str(out), "--quiet"]
-    p = subprocess.Popen([sys.executable, "-m", "mtran_jax.cli", *args], stderr=subprocess.PIPE, text=True)
-    time.sleep(after)
-    p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=300)
+    code, err = _start_and_signal(args, tmp_path / "err", after)
     last = err.strip().splitlines()[-1]
-    assert p.returncode == 130 and "Traceback" not in err, err[-800:]
+    assert code == 130 and "Traceback" not in err, err[-800:]
     if (out / "config.json").exists():
         assert last.endswith(f"resume with mtran evolve --resume {out}"), last
     else:
         assert last == "mtran evolve: interrupted: run the same command again" and not out.exists(), last
     assert not (out / runfolder.LOCK).exists()
+
+
+def test_a_signal_is_acknowledged_at_once_and_a_second_stops_at_once_and_resumes(tmp_path):
+    """Mid-run, the first signal is said within a second although a generation is running; a second
+    one ends the process with the resume line (shell-quoted), the lock released; the resume goes on."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "a run"
+    args = ["evolve", "two_module", "--backend", "cpu", "--population", "4", "--generations", "500"]
+    args += ["--seconds", "0.15", "--out", str(out), "--quiet", "--set", "ga.stop_tolerance=0"]
+    log = tmp_path / "err"
+    with open(log, "w") as err:
+        p = subprocess.Popen([sys.executable, "-m", "mtran_jax.cli", *args], stderr=err)
+        t0 = time.time()
+        while not (out / "checkpoints" / "2").exists() and time.time() - t0 < 300:
+            time.sleep(0.05)
+        p.send_signal(signal.SIGTERM)
+        t0 = time.time()
+        while "SIGTERM: stopping" not in log.read_text() and time.time() - t0 < 30:
+            time.sleep(0.01)
+        said = time.time() - t0
+        p.send_signal(signal.SIGTERM)
+        p.wait(timeout=120)
+    lines = log.read_text().strip().splitlines()
+    assert p.returncode == 130 and "Traceback" not in log.read_text(), lines
+    assert said < 5 and any("SIGTERM: stopping at the next generation boundary" in x for x in lines), lines
+    assert lines[-1] in (
+        f"mtran evolve: stopped at once: resume with mtran evolve --resume '{out}'",  # the second came first
+        f"mtran evolve: stopped by a signal at generation {len((out / 'metrics.jsonl').read_text().splitlines())}: "
+        f"resume with mtran evolve --resume '{out}'",
+    ), lines[-1]
+    assert not (out / runfolder.LOCK).exists()
+    res = runner.evolve(resume=out, generations=3, outputs=False)
+    assert [h["generation"] for h in res.history[0]] == [1, 2, 3]
+
+
+def test_a_settings_file_that_is_a_fifo_is_refused_not_waited_on(tmp_path):
+    fifo = tmp_path / "settings.json"
+    os.mkfifo(fifo)
+    with pytest.raises(MtranError, match=re.escape(f"{fifo}: not a regular file")):
+        settings.from_file(fifo)
+    out = tmp_path / "r"
+    tiny_run(out)
+    (out / "config.json").unlink()
+    os.mkfifo(out / "config.json")  # a run folder whose config.json blocks: refused, not read
+    with pytest.raises(MtranError, match="config.json: not a regular file"):
+        runner.evolve(resume=out, generations=2, outputs=False)
+
+
+@pytest.mark.parametrize(
+    "text", ['{"pid": "x", "host": "h"}', '{"pid": 99999999999999, "host": "h"}', '{"host": "h"}', "pid 12", ""]
+)
+def test_a_damaged_lock_is_refused_in_one_line_naming_it(tmp_path, text):
+    (tmp_path / runfolder.LOCK).write_text(text)
+    with pytest.raises(MtranError, match=re.escape(f"{tmp_path / runfolder.LOCK}: a damaged lock")):
+        runfolder.Lock(tmp_path)
+    assert (tmp_path / runfolder.LOCK).read_text() == text
 
 
 def test_a_full_disk_is_one_line_and_the_last_checkpoint_resumes(tmp_path, monkeypatch):

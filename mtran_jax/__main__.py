@@ -1,0 +1,7 @@
+"""``python -m mtran_jax``: the ``mtran`` command."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())
