@@ -1,4 +1,4 @@
-"""The ``mtran`` command: validate, show, export-mjcf, simulate, evolve, compare, bench.
+"""The ``mtran`` command: validate, show, export-mjcf, simulate, evolve, compare, info, bench.
 
 Bad input ends with one line on stderr naming what is wrong and a non-zero exit.
 """
@@ -403,7 +403,8 @@ def cmd_simulate(args) -> int:
     if not args.no_video:
         from . import render
 
-        render.video(mjm, traj.qpos[::4], out / "video.mp4", fps=17)
+        say = lambda s: print(f"mtran simulate: {s}", file=sys.stderr)  # noqa: E731
+        render.video(mjm, traj.qpos[::4], out / "video.mp4", fps=17, say=say)
     print(json_text(doc))
     if not doc["valid"]:  # its files are written all the same: the trajectory shows where it went wrong
         print(
@@ -499,6 +500,13 @@ def _new_run(args, log):
         signals=args.signals,
         video=not args.no_video,
     )
+
+
+def cmd_info(args) -> int:
+    from . import info
+
+    print("\n".join(info.lines()))
+    return 0
 
 
 def _go_on(out: Path) -> str:
@@ -672,6 +680,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("runs", nargs="+", metavar="RUN_DIR")
     p.add_argument("--out", required=True, metavar="DIR")
     p.set_defaults(func=cmd_compare)
+    p = sub.add_parser("info", help="JAX's devices, the backends that run here and the one auto picks, caches")
+    p.set_defaults(func=cmd_info)
     p = sub.add_parser("bench", help="throughput benchmark (benchmarks/throughput.py options)", add_help=False)
     p.add_argument("rest", nargs=argparse.REMAINDER)
     p.set_defaults(func=cmd_bench)

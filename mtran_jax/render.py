@@ -48,15 +48,13 @@ def frames(m: mujoco.MjModel, qpos: np.ndarray, width=480, height=360, distance=
 
 
 def encoder() -> str | None:
-    """An ffmpeg for MP4: the system's, else the one the ``video`` extra installs (imageio-ffmpeg)."""
-    if shutil.which("ffmpeg"):
-        return shutil.which("ffmpeg")
+    """An ffmpeg for MP4: imageio-ffmpeg's (a dependency: its wheel carries one), else the system's."""
     try:
         import imageio_ffmpeg
 
         return imageio_ffmpeg.get_ffmpeg_exe()
     except (ImportError, RuntimeError):
-        return None
+        return shutil.which("ffmpeg")
 
 
 def picture(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, width=480, height=360) -> Path:
@@ -68,36 +66,38 @@ def picture(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, width=480, he
     return Path(path)
 
 
-def video(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, fps: int = 30, width=640, height=480) -> Path:
-    """An MP4 (ffmpeg: the system's or imageio-ffmpeg's) or, where no encoder is available, a GIF."""
+def video(m: mujoco.MjModel, qpos: np.ndarray, path: str | Path, fps: int = 30, width=640, height=480, say=None):
+    """An MP4 (H.264 through ffmpeg) of the robot at each ``qpos``; where no ffmpeg runs, a GIF beside
+    it, said through ``say`` in one line. Returns the file written."""
     from PIL import Image
 
     imgs = frames(m, qpos, width, height)
     path = Path(path)
-    ffmpeg = encoder()
-    if ffmpeg and path.suffix == ".mp4":
-        cmd = [
-            ffmpeg,
-            "-y",
-            "-loglevel",
-            "error",
-            "-f",
-            "rawvideo",
-            "-pix_fmt",
-            "rgb24",
-            "-s",
-            f"{width}x{height}",
-            "-r",
-            str(fps),
-            "-i",
-            "-",
-            "-pix_fmt",
-            "yuv420p",
-            str(path),
-        ]
-        subprocess.run(cmd, input=np.stack(imgs).tobytes(), check=True)
-        return path
+    if path.suffix == ".mp4":
+        why = _mp4(imgs, path, fps, width, height)
+        if why is None:
+            return path
+        if say:
+            say(f"video: no MP4 ({why}): a GIF instead")
     path = path.with_suffix(".gif")
     pil = [Image.fromarray(i) for i in imgs]
     pil[0].save(path, save_all=True, append_images=pil[1:], duration=int(1000 / fps), loop=0)
     return path
+
+
+def _mp4(imgs, path: Path, fps: int, width: int, height: int) -> str | None:
+    """Writes the MP4; None, or why it could not."""
+    ffmpeg = encoder()
+    if ffmpeg is None:
+        return "no ffmpeg: neither imageio-ffmpeg's nor one on PATH"
+    cmd = [ffmpeg, "-y", "-loglevel", "error", "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{width}x{height}"]
+    cmd += ["-r", str(fps), "-i", "-", "-pix_fmt", "yuv420p", str(path)]
+    try:
+        r = subprocess.run(cmd, input=np.stack(imgs).tobytes(), capture_output=True)
+    except OSError as e:
+        return f"{ffmpeg} does not run: {e.strerror or e}"
+    if r.returncode != 0:
+        path.unlink(missing_ok=True)
+        last = (r.stderr.decode(errors="replace").strip().splitlines() or ["no message"])[-1]
+        return f"ffmpeg failed: {last[:160]}"
+    return None

@@ -56,7 +56,7 @@ def write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool
             try:
                 from . import render
 
-                path = render.video(mjm, traj.qpos[::4], folder / "best_gait.mp4", fps=17)
+                path = render.video(mjm, traj.qpos[::4], folder / "best_gait.mp4", fps=17, say=log)
                 log(f"video: {path}")
             except Exception as e:  # rendering is optional: say why it was skipped
                 log(f"video skipped: {e}")

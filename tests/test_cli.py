@@ -178,17 +178,25 @@ def test_simulate_writes_metrics_trajectory_plot_video(tmp_path):
     assert (out / "video.gif").exists() or (out / "video.mp4").exists()
 
 
-def test_videos_are_mp4_at_640x480_through_the_video_extra(tmp_path):
+def test_videos_are_mp4_at_640x480_out_of_the_box_and_a_gif_said_in_one_line_without_ffmpeg(tmp_path, monkeypatch):
     import subprocess as sp
+
+    import imageio_ffmpeg
 
     from mtran_jax import mjcf, morphology, render
 
     m = mjcf.build_model(morphology.load("two_module"))
     q = mjcf.init_data(m).qpos
-    path = render.video(m, [q, q, q], tmp_path / "v.mp4", fps=10)  # headless EGL: .ci/run installs it
-    assert render.encoder() is not None and path.suffix == ".mp4" and path.stat().st_size > 0
+    said = []
+    path = render.video(m, [q, q, q], tmp_path / "v.mp4", fps=10, say=said.append)  # headless EGL: .ci/run
+    assert render.encoder() == imageio_ffmpeg.get_ffmpeg_exe()  # a base dependency's ffmpeg
+    assert path.suffix == ".mp4" and path.stat().st_size > 0 and said == []
     probe = sp.run([render.encoder(), "-i", str(path)], capture_output=True, text=True)
-    assert "640x480" in probe.stderr
+    assert "640x480" in probe.stderr and "h264" in probe.stderr
+    monkeypatch.setattr(render, "encoder", lambda: None)
+    path = render.video(m, [q, q, q], tmp_path / "w.mp4", fps=10, say=said.append)
+    assert path == tmp_path / "w.gif" and path.stat().st_size > 0
+    assert said == ["video: no MP4 (no ffmpeg: neither imageio-ffmpeg's nor one on PATH): a GIF instead"]
 
 
 def test_evolve_then_resume_from_the_command_line(tmp_path, capsys):
