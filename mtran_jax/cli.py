@@ -461,6 +461,7 @@ def _resume(args, log):
         time_limit=args.time_limit,
         signals=args.signals,
         video=not args.no_video,
+        live=(args.log,) if args.log else (),
     )
 
 
@@ -499,6 +500,7 @@ def _new_run(args, log):
         time_limit=args.time_limit,
         signals=args.signals,
         video=not args.no_video,
+        live=(args.log,) if args.log else (),
     )
 
 
@@ -634,6 +636,7 @@ def _evolve_parser(p) -> None:
     )
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--no-video", action="store_true", help="the report without the best gait's video")
+    p.add_argument("--log", choices=("tensorboard",), help="live curves beside metrics.jsonl (tensorboard extra)")
     g = p.add_argument_group("several processes / hosts (jax.distributed; or JAX_COORDINATOR_ADDRESS etc.)")
     g.add_argument("--distributed", action="store_true", help="join with JAX's cluster detection (Slurm, Open MPI)")
     g.add_argument("--coordinator", metavar="HOST:PORT", help="address of process 0")

@@ -35,6 +35,7 @@ from . import (
     runfolder,
     worlds,
 )
+from . import live as live_curves
 from . import settings as S
 from .errors import MtranError, read_json
 from .loop import Loop, init_state, make_step, train
@@ -341,6 +342,7 @@ def evolve(
     log=None,
     time_limit: float | None = None,
     signals: callbacks.Signals | None = None,
+    live: tuple[str, ...] = (),
     held: list | None = None,
 ) -> Result:
     """Evolves CPG networks for a configuration (a preset name, a file, decoded JSON or a ``Morphology``);
@@ -352,9 +354,11 @@ def evolve(
     estimate); resuming continues it. SIGINT or SIGTERM stops it at the next generation boundary,
     checkpointed (``interrupted_at``; ``finished`` turns that into a KeyboardInterrupt), or during
     start-up at the next safe point (KeyboardInterrupt); ``signals``: a handler the caller installed
-    earlier (the CLI, before JAX loads). ``held``: the decorator's lock of the run folder, always released."""
+    earlier (the CLI, before JAX loads). ``live``: live curves beside metrics.jsonl (``"tensorboard"``,
+    ``live.TensorBoard``). ``held``: the decorator's lock of the run folder, always released."""
     started, log = time.time(), log or (lambda s: None)
     callbacks.TimeLimit.check(time_limit)
+    _check_live(live, out if resume is None else resume)
     if resume is not None:
         setup = _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, held)
     else:
@@ -377,6 +381,7 @@ def evolve(
             [callbacks.Progress(S.typed(cfg).ga.generations)] if progress else []
         )
         cbs += [callbacks.TimeLimit(time_limit, started, loop.generation)] if time_limit is not None else []
+        cbs += [live_curves.TensorBoard(setup.out, setup.seeds, loop.generation)] if live else []
         signals.check()
         trained = True
         loop = train(step, loop, S.typed(cfg).ga.generations, cfg, cbs + [signals])
@@ -385,6 +390,16 @@ def evolve(
         for cb in cbs if not trained else []:  # a start that failed: the checkpoints closed, nothing saved
             cb.stopping(loop)
     return _result(setup, loop, morph, outputs, log, video)
+
+
+def _check_live(live, out) -> None:
+    """Live loggers known, installed and given a run folder, before anything starts."""
+    for name in live:
+        if name not in live_curves.LOGGERS:
+            raise MtranError(f"--log {name}: not one of {', '.join(live_curves.LOGGERS)}")
+        if out is None:
+            raise MtranError(f"--log {name}: writes beside metrics.jsonl: give the run a folder (out)")
+        live_curves.writer_class()
 
 
 def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool) -> Result:

@@ -317,3 +317,44 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_in_a_log(monkeypatch):
         text = stream.getvalue()
         assert ("\r" in text) is tty and text.count("\n") == (1 if tty else 2) and "gen 2/2" in text
         assert "ETA     ?s" in text.split("gen 2/2")[0] and "ETA     0s" in text.split("gen 2/2")[1]
+
+
+def _events(folder):
+    """The scalars of the TensorBoard event files in ``folder``: {tag: {step: value}} (TFRecord frames
+    of tensorboardX's own Event protobufs)."""
+    import struct
+
+    from tensorboardX.proto import event_pb2
+
+    out = {}
+    for f in sorted(folder.glob("events.out.tfevents.*")):
+        data, i = f.read_bytes(), 0
+        while i < len(data):
+            (n,) = struct.unpack("<Q", data[i : i + 8])
+            ev = event_pb2.Event.FromString(data[i + 12 : i + 12 + n])
+            i += 12 + n + 4
+            for v in ev.summary.value:
+                out.setdefault(v.tag, {})[ev.step] = v.simple_value
+    return out
+
+
+def test_log_tensorboard_writes_each_seeds_curves_that_a_reader_parses_back(tmp_path):
+    import math
+
+    from mtran_jax import runfolder
+
+    from mtran_jax import live, runner
+
+    tiny = {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 3, "ga.stop_tolerance": 0.0}
+    cfg = settings.override(settings.defaults(), tiny)
+    res = runner.evolve("two_module", tmp_path / "r", cfg, seeds=[4, 7], backend="cpu", outputs=False, live=("tensorboard",))
+    for r, seed in enumerate([4, 7]):
+        ev = _events(tmp_path / "r" / f"seed_{seed}" / "tensorboard")
+        rows = runfolder.read_history(tmp_path / "r" / f"seed_{seed}" / "metrics.jsonl")
+        assert rows == res.history[r] and len(rows) == 3
+        for key in ("best", "mean", "speed", "frequency", "length", "width", "loss"):
+            tag = live.TAGS[key]
+            want = {row["generation"]: row[key] for row in rows if math.isfinite(row[key])}
+            assert ev[tag] == pytest.approx(want, rel=1e-6), tag  # float32 in the events
+    with pytest.raises(MtranError, match="--log tensorboard: writes beside metrics.jsonl"):
+        runner.evolve("two_module", None, cfg, backend="cpu", live=("tensorboard",))
