@@ -103,6 +103,16 @@ def seed(text: str) -> int:
         raise argparse.ArgumentTypeError(str(e).removeprefix("seed: ")) from None
 
 
+def optimizer_name(text: str) -> str:
+    """An argparse type: ga, es or evosax:NAME (``run.optimizer``'s rule)."""
+    from .settings import defaults, override
+
+    try:
+        return override(defaults(), {"run.optimizer": text})["run"]["optimizer"]
+    except MtranError as e:
+        raise argparse.ArgumentTypeError(str(e).removeprefix("setting run.optimizer: ")) from None
+
+
 def at_least(low: int):
     """An argparse type: an integer of at least ``low`` (a bad value is the parser's one-line error)."""
 
@@ -629,7 +639,7 @@ def _evolve_parser(p) -> None:
     p.add_argument(
         "--deterministic", action="store_true", help="bitwise repeatable: auto picks mjx (XLA deterministic ops) or cpu"
     )
-    p.add_argument("--optimizer", choices=CHOICES["run.optimizer"])
+    p.add_argument("--optimizer", type=optimizer_name, help="ga, es or evosax:NAME (any evosax strategy: evosax extra)")
     p.add_argument("--force", action="store_true", help="replace a run already in --out")
     p.add_argument(
         "--time-limit", type=float, metavar="SECONDS", help="stop, checkpointed, before passing this wall time"

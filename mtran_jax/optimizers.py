@@ -2,7 +2,8 @@
 per run (vmapped over runs by the loop), and the capabilities an optimizer declares: ``migrate``
 (the island model over the runs' axis; None where it has no population to exchange).
 
-``ga`` is the paper's GA (§III-D); ``es`` an OpenAI-ES with optax, for comparison. The loop keeps the
+``ga`` is the paper's GA (§III-D); ``es`` an OpenAI-ES with optax, for comparison; ``evosax:NAME``
+any of evosax's strategies (``strategies``). The loop keeps the
 best-so-far and applies the stop rule for every optimizer alike.
 """
 
@@ -14,7 +15,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from . import es, ga
+from . import es, ga, strategies
 from .errors import MtranError
 from .genome import allowed, mirror_tables
 from .morphology import Morphology
@@ -45,12 +46,22 @@ def network_mask(morph: Morphology, network: str) -> np.ndarray:
 OPTIMIZERS = {"ga": ga, "es": es}  # each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC
 
 
+def check(name: str) -> None:
+    """``name`` is an optimizer this installation has (ga, es, evosax:NAME with evosax installed)."""
+    if name.startswith(strategies.PREFIX):
+        strategies.algorithm(name[len(strategies.PREFIX) :])
+    elif name not in OPTIMIZERS:
+        raise MtranError(f"optimizer {name!r}: not one of {', '.join(OPTIMIZERS)} or {strategies.PREFIX}NAME")
+
+
 def make(name: str, cfg, morph: Morphology) -> Optimizer:
     """The optimizer ``name`` for ``morph`` under ``cfg``; what it cannot do is refused by its capabilities."""
     ga = typed(cfg).ga
     mask = network_mask(morph, ga.network)
-    mod = OPTIMIZERS[name]
-    extra = {}
+    check(name)
+    mod, extra = OPTIMIZERS.get(name), {}
+    if name.startswith(strategies.PREFIX):
+        mod, extra = strategies, {"strategy": name[len(strategies.PREFIX) :]}
     if ga.symmetric:
         if not getattr(mod, "SYMMETRIC", False):
             raise MtranError(f"setting ga.symmetric: the {name} optimizer evolves no symmetric network (§V-A: the GA)")

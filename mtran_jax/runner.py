@@ -240,8 +240,7 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
     t = S.typed(cfg)
     seeds = S.check_seeds(seeds if seeds is not None else [t.run.seed])
     optimizer = optimizer or t.run.optimizer
-    if optimizer not in optimizers.OPTIMIZERS:
-        raise MtranError(f"optimizer {optimizer!r}: not one of {', '.join(optimizers.OPTIMIZERS)}")
+    optimizers.check(optimizer)
     morph = morphology.parse(config_data, _source(config_data, config))
     mjcf.check_depth(morph, mjcf.tree_root(morph, t.physics.root), t.physics.root)
     memory.check(morph.num, cfg, len(seeds), optimizer)
@@ -377,11 +376,7 @@ def evolve(
         if setup.out is not None:
             cbs, loop = _folder_callbacks(setup, loop, resume is not None, log)
         loop = _continue(setup, loop, generations, resume is not None, log)
-        cbs += [callbacks.Overflow(getattr(sim, "sizes", None), log), callbacks.NoneValid(setup.seeds, log)] + (
-            [callbacks.Progress(S.typed(cfg).ga.generations)] if progress else []
-        )
-        cbs += [callbacks.TimeLimit(time_limit, started, loop.generation)] if time_limit is not None else []
-        cbs += [live_curves.TensorBoard(setup.out, setup.seeds, loop.generation)] if live else []
+        cbs += _watchers(setup, sim, loop, progress, (time_limit, started), live, log)
         signals.check()
         trained = True
         loop = train(step, loop, S.typed(cfg).ga.generations, cfg, cbs + [signals])
@@ -390,6 +385,15 @@ def evolve(
         for cb in cbs if not trained else []:  # a start that failed: the checkpoints closed, nothing saved
             cb.stopping(loop)
     return _result(setup, loop, morph, outputs, log, video)
+
+
+def _watchers(setup: Setup, sim, loop: Loop, progress: bool, limit: tuple, live, log) -> list:
+    """The callbacks that watch a run: warp's overflow, generations with none valid, the progress bar,
+    the time limit (``limit``: seconds and the run's start), live curves."""
+    cbs = [callbacks.Overflow(getattr(sim, "sizes", None), log), callbacks.NoneValid(setup.seeds, log)]
+    cbs += [callbacks.Progress(S.typed(setup.cfg).ga.generations)] if progress else []
+    cbs += [callbacks.TimeLimit(limit[0], limit[1], loop.generation)] if limit[0] is not None else []
+    return cbs + ([live_curves.TensorBoard(setup.out, setup.seeds, loop.generation)] if live else [])
 
 
 def _check_live(live, out) -> None:

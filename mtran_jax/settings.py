@@ -25,6 +25,7 @@ Settings = dict[str, dict[str, Any]]
 INT32 = 2**31  # integer settings and seeds stay in JAX's int32: |value| < 2^31
 MAX_SEEDS = 100_000  # runs in one batch (each writes its own seed_<S>/ folder)
 
+EVOSAX = "evosax:"  # run.optimizer evosax:NAME
 CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
     "physics.integrator": ("euler", "implicitfast", "rk4", "implicit"),
     "physics.solver": ("newton", "cg"),
@@ -33,7 +34,7 @@ CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
     "physics.terrain": ("normal", "sticky", "slippery", "uneven", "slope_up", "slope_down"),
     "episode.heading": ("free", "fixed"),
     "ga.network": ("global", "local"),
-    "run.optimizer": ("ga", "es"),
+    "run.optimizer": ("ga", "es"),  # or evosax:NAME (any evosax strategy, the evosax extra)
     "run.backend": BACKENDS,
     "fitness.replica_stat": ("mean", "min", "q10", "q25", "q50", "q75"),  # over the replicas' fitness
 }
@@ -98,6 +99,10 @@ def _coerce(key: str, value: Any, default: Any) -> Any:
     if not isinstance(value, str | int | float):
         raise MtranError(f"setting {key}: expected a word, got {type(value).__name__}")
     value = str(value)
+    if key == "run.optimizer" and value.startswith(EVOSAX):  # the strategy's name is checked where it is made
+        if not value[len(EVOSAX) :].isidentifier():
+            raise MtranError(f"setting {key}: {value!r}: expected {EVOSAX}NAME, NAME an evosax strategy (CMA_ES, ...)")
+        return value
     if key in CHOICES and value not in CHOICES[key]:
         raise MtranError(f"setting {key}: {value!r} is not one of {', '.join(CHOICES[key])}")
     return value
@@ -223,6 +228,8 @@ def _unit(lo_open: bool = False, hi_open: bool = False) -> tuple:
 RANGES = {
     "ga.population": _at_least(4),
     "es.population": _at_least(3, " (the mean and one antithetic pair)"),
+    "evosax.population": _at_least(2),
+    "evosax.std_init": _POSITIVE,
     "ga.s_rate": _unit(lo_open=True, hi_open=True),
     "ga.m_rate": _unit(),
     "ga.weight_mutation": _unit(),
@@ -348,7 +355,7 @@ def check_seeds(seeds: Any, where: str = "seeds") -> list[int]:
 
 def population(tree: Settings, optimizer: str) -> tuple[str, int]:
     """(the setting, its value): the population of ``optimizer`` (each optimizer has its own)."""
-    key = "es.population" if optimizer == "es" else "ga.population"
+    key = {"es": "es.population"}.get(optimizer, "evosax.population" if optimizer.startswith(EVOSAX) else "ga.population")
     return key, tree[key.split(".")[0]]["population"]
 
 

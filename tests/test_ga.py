@@ -89,13 +89,13 @@ def sphere_fitness(pop: Genome, target: Genome):
     )
 
 
-@pytest.mark.parametrize("name", ["ga", "es"])
+@pytest.mark.parametrize("name", ["ga", "es", "evosax:SNES", "evosax:DifferentialEvolution"])  # CMA-ES: see results.md
 def test_optimizer_solves_a_synthetic_problem_in_9_of_10_seeds(name, two_module):
     morph = two_module[0]
-    cfg = settings.override(settings.defaults(), {"ga.population": 60, "es.population": 61})
+    cfg = settings.override(settings.defaults(), {"ga.population": 60, "es.population": 61, "evosax.population": 62})
     opt = optimizers.make(name, cfg, morph)
-    assert opt.population == (60 if name == "ga" else 61)  # each optimizer its own population setting
-    assert (opt.migrate is None) == (name == "es")  # only the GA declares the island model
+    assert opt.population == {"ga": 60, "es": 61}.get(name, 62)  # each optimizer its own population setting
+    assert (opt.migrate is None) == (name != "ga")  # only the GA declares the island model
     c, _ = cfg_for(morph.num)
     target = genome.random(jax.random.PRNGKey(99), c.lo, c.hi, c.mask)
 

@@ -358,3 +358,41 @@ def test_log_tensorboard_writes_each_seeds_curves_that_a_reader_parses_back(tmp_
             assert ev[tag] == pytest.approx(want, rel=1e-6), tag  # float32 in the events
     with pytest.raises(MtranError, match="--log tensorboard: writes beside metrics.jsonl"):
         runner.evolve("two_module", None, cfg, backend="cpu", live=("tensorboard",))
+
+
+@pytest.mark.parametrize("strategy", ["evosax:CMA_ES", "evosax:PSO"])
+def test_an_evosax_strategy_checkpoints_resumes_exactly_and_batches_seeds_as_alone(tmp_path, strategy):
+    cfg = tiny(**{"evosax.population": 8, "ga.generations": 4})
+    full = evolve("two_module", tmp_path / "full", cfg, seeds=[3, 5], backend="cpu", optimizer=strategy, outputs=False)
+    part = evolve(
+        "two_module", tmp_path / "part", tiny(**{"evosax.population": 8, "ga.generations": 2}),
+        seeds=[3, 5], backend="cpu", optimizer=strategy, outputs=False,
+    )  # fmt: skip
+    assert len(part.history[0]) == 2
+    resumed = evolve(resume=tmp_path / "part", generations=4, outputs=False)
+    assert strip(resumed.history) == strip(full.history)
+    assert [b["fitness"] for b in resumed.best] == [b["fitness"] for b in full.best]
+    alone = evolve("two_module", None, cfg, seeds=[5], backend="cpu", optimizer=strategy, outputs=False)
+    a, b = strip(alone.history)[0], strip(full.history)[1]  # seed 5 in the batch as alone: its stream
+    assert a[0] == b[0]  # the same first population, bitwise
+    if "PSO" in strategy:  # elementwise updates: bitwise as alone
+        assert a == b
+    else:  # CMA-ES's batched linear algebra rounds otherwise: the next generation agrees to float32 (design.md)
+        assert a[1]["best"] == pytest.approx(b[1]["best"], rel=1e-5)
+    from mtran_jax import runs
+
+    assert runs.load(tmp_path / "part").optimizer == strategy
+
+
+def test_evosax_names_islands_and_a_missing_extra_are_one_line(tmp_path, monkeypatch):
+    with pytest.raises(MtranError, match=r"evosax:CMA_E: not an evosax strategy \(did you mean evosax:CMA_ES\?"):
+        evolve("two_module", tmp_path / "a", tiny(), backend="cpu", optimizer="evosax:CMA_E")
+    with pytest.raises(MtranError, match="expected evosax:NAME"):
+        evolve("two_module", tmp_path / "a", tiny(**{"run.optimizer": "evosax:1 x"}), backend="cpu")
+    with pytest.raises(MtranError, match="the evosax:SNES optimizer has no population to migrate"):
+        evolve("two_module", tmp_path / "a", tiny(**{"island.interval": 2}), seeds=[0, 1], backend="cpu",
+               optimizer="evosax:SNES")  # fmt: skip
+    monkeypatch.setitem(sys.modules, "evosax.algorithms", None)  # as without the extra
+    with pytest.raises(MtranError, match=r'needs evosax: pip install -e "\.\[evosax\]"'):
+        evolve("two_module", tmp_path / "a", tiny(), backend="cpu", optimizer="evosax:SNES")
+    assert not (tmp_path / "a").exists()
