@@ -78,16 +78,28 @@ def _spanning_tree(morph: Morphology):
     return edges, closures
 
 
+SHIFT = 1024  # cells (61 m at the 60 mm pitch: float64 resolves 1e-14 m there)
+
+
 def _poses(morph: Morphology, pitch: float):
-    """World pose (position, rotation) of every block node and link at the lattice pose."""
+    """World pose (position, rotation) of every block node and link at the lattice pose. The cells are
+    taken from an origin near the structure's own lowest cell (in exact integers, to a multiple of
+    ``SHIFT`` cells toward zero: a structure near the origin keeps its place and its bitwise replays;
+    one at cell 10^30, whose cells in float metres would not resolve a millimetre, sits near 0)."""
+    low = [min(c[k] for m in morph.modules for c in (m.active, m.passive)) for k in range(3)]
+    origin = [(abs(v) // SHIFT) * SHIFT * (1 if v > 0 else -1) for v in low]
+
+    def at(cell) -> np.ndarray:
+        return pitch * np.array([c - o for c, o in zip(cell, origin, strict=True)], float)
+
     blocks = {}
     for b in morph.blocks():
         i = 2 * b.module + b.joint
-        blocks[i] = (pitch * np.array(b.cell, float), _frame(np.array(b.end_normal, float), np.array(b.axis, float)))
+        blocks[i] = (at(b.cell), _frame(np.array(b.end_normal, float), np.array(b.axis, float)))
     links = {}
     for m, mod in enumerate(morph.modules):
         e = np.subtract(mod.passive, mod.active).astype(float)
-        links[m] = (pitch * (np.add(mod.active, mod.passive) / 2.0), _frame(e, np.array(mod.axis, float)))
+        links[m] = ((at(mod.active) + at(mod.passive)) / 2.0, _frame(e, np.array(mod.axis, float)))
     return blocks, links
 
 

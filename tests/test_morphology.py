@@ -256,3 +256,26 @@ def test_the_trees_centre_is_the_block_of_least_height(parents):
     children, num = mjcf._adjacency(edges), len(parents) + 1
     brute = min(range(num), key=lambda n: (mjcf._height(children, n), n))
     assert mjcf._centre(children, num) == brute
+
+
+def test_a_structure_far_from_the_origin_is_placed_by_its_own_cells_and_walks_as_at_the_origin(tmp_path):
+    """Cells at 10^30 (6e28 m, where float64 cannot resolve a millimetre): the same model and the same
+    episode, bitwise, as the structure at the origin (the cpu backend's single episode)."""
+    import jax
+
+    from mtran_jax import episode, genome, mjcf, simulate
+
+    near = morphology.read("two_module")
+    far = json.loads(json.dumps(near))
+    for m in far["modules"]:
+        for k in ("active", "passive"):
+            m[k] = [m[k][0] + 10**30, m[k][1] - 7 * 10**29, m[k][2] + 10**30]
+    cfg = settings.override(settings.defaults(), {"episode.seconds": 1.0})
+    out = []
+    for data in (near, far):
+        morph = morphology.parse(data)
+        mjm = mjcf.build_model(morph, cfg)
+        g = jax.tree.map(lambda x: x[0], genome.population(jax.random.PRNGKey(3), 1, morph.num, cfg))
+        metrics, _ = simulate.run(mjm, episode.make_episode(mjm, morph, cfg), g)
+        out.append((mjm.body_pos.tolist(), [float(x) for x in metrics]))
+    assert out[0] == out[1] and out[0][1][-1] == 1.0  # valid, and identical
