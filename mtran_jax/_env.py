@@ -20,6 +20,8 @@ import sys
 
 CPU_XLA_FLAGS = "--xla_cpu_use_fusion_emitters=false"
 DETERMINISTIC_FLAG = "--xla_gpu_deterministic_ops=true"
+OWN_FLAGS = {CPU_XLA_FLAGS.split("=")[0], DETERMINISTIC_FLAG.split("=")[0]}  # the XLA flags this module may add
+PLATFORMS = ("cpu", "cuda", "gpu", "rocm", "tpu", "metal")  # JAX_PLATFORMS' names (and installed plugins')
 
 
 def _jaxlib_before(major: int, minor: int) -> bool:
@@ -32,6 +34,7 @@ def _jaxlib_before(major: int, minor: int) -> bool:
         return False
 
 
+USER_XLA_FLAGS = os.environ.get("XLA_FLAGS")  # as the user set them, before this module adds any
 # jaxlib 0.11 removed the flag (an unknown XLA flag is fatal), so only older ones get it
 if "XLA_FLAGS" not in os.environ and _jaxlib_before(0, 11):
     os.environ["XLA_FLAGS"] = CPU_XLA_FLAGS
@@ -115,3 +118,44 @@ def compilation_cache() -> str | None:
 
     jax.config.update("jax_compilation_cache_dir", folder)
     return folder
+
+
+def environment_line() -> str | None:
+    """One line where an environment variable the tool depends on would stop JAX or XLA whatever the
+    backend: a JAX_PLATFORMS entry JAX knows no platform of (the cpu backend would pass it by), an
+    XLA_FLAGS that XLA refuses (its fatal log at the first backend start: asked of a short-lived
+    Python where the flags are not only this module's own). None where all is well."""
+    plat = os.environ.get("JAX_PLATFORMS", "")
+    known = set(PLATFORMS) | _plugins()
+    for name in [p.strip() for p in plat.split(",") if p.strip()]:
+        if name.lower() not in known:
+            return (
+                f"JAX could not start JAX_PLATFORMS={plat}: {name!r} is not a platform JAX knows "
+                f"({', '.join(sorted(known))}) (unset JAX_PLATFORMS to let JAX choose)"
+            )
+    flags = os.environ.get("XLA_FLAGS", "").split()
+    if all(f.split("=")[0] in OWN_FLAGS for f in flags):
+        return None
+    import subprocess
+
+    env = {**os.environ, "JAX_PLATFORMS": "cpu"}  # XLA reads its flags as the CPU client starts
+    code = "import jax; jax.devices()"
+    try:
+        r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.TimeoutExpired):
+        return None  # no verdict: the run itself will tell
+    if r.returncode == 0:
+        return None
+    said = [x for x in r.stderr.splitlines() if "XLA_FLAGS" in x or "flag" in x.lower()]
+    why = said[-1].split("] ", 1)[-1].strip() if said else f"a Python with them exits {r.returncode}"
+    return f"XLA_FLAGS={USER_XLA_FLAGS or os.environ['XLA_FLAGS']!r}: XLA refuses it ({why[:200]}); correct or unset it"
+
+
+def _plugins() -> set[str]:
+    """The platforms installed JAX plugins add (their entry points' names)."""
+    from importlib.metadata import entry_points
+
+    try:
+        return {e.name.lower() for e in entry_points(group="jax_plugins")}
+    except Exception:  # a broken distribution's metadata: only the built-in names
+        return set()

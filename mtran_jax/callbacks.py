@@ -30,7 +30,7 @@ class Callback:
         pass
 
 
-def write_metrics(out: Path, seeds: list[int], history: list[list[dict]], generation: int | None = None) -> None:
+def write_metrics(out: Path, seeds: list[int], history: list[list[dict]]) -> None:
     """metrics.jsonl per run (``out/seed_<S>/`` in a batch of several seeds), each written whole."""
     for r, s in enumerate(seeds):
         folder = out if len(seeds) == 1 else out / f"seed_{s}"
@@ -39,7 +39,7 @@ def write_metrics(out: Path, seeds: list[int], history: list[list[dict]], genera
         except OSError as e:
             raise MtranError(f"{folder}: cannot make the folder ({e.strerror})") from None
         text = "".join(json_text(h) + "\n" for h in history[r])
-        runfolder.write(folder / "metrics.jsonl", text, generation)
+        runfolder.write(folder / "metrics.jsonl", text)
 
 
 class MetricsFile(Callback):
@@ -48,7 +48,7 @@ class MetricsFile(Callback):
 
     def after(self, loop, metrics):
         if distributed.is_primary():
-            write_metrics(self.out, self.seeds, loop.history, loop.generation)
+            write_metrics(self.out, self.seeds, loop.history)
 
 
 class Checkpointing(Callback):
@@ -64,13 +64,7 @@ class Checkpointing(Callback):
         self.ckpt.save(gen, loop.state, meta | {"identity": self.identity}, force=force)
 
     def after(self, loop, metrics):
-        try:
-            self._save(loop)
-        except OSError as e:  # a full disk or a read-only folder
-            raise MtranError(
-                f"{self.ckpt.dir}: cannot write the checkpoint of generation {loop.generation} ({e.strerror or e}): "
-                "the last complete one stays; resume once it can be written"
-            ) from None
+        self._save(loop)  # a full disk: a WriteError (``checkpoint.Checkpoints``)
 
     def stopping(self, loop):
         try:

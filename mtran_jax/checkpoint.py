@@ -17,7 +17,7 @@ import jax
 import numpy as np
 import orbax.checkpoint as ocp
 
-from .errors import MtranError
+from .errors import MtranError, WriteError
 
 # orbax's failures reach the caller as exceptions, each reported in one line; its own ERROR logs (a
 # damaged metadata file, a failed write in its saving thread) would repeat them with tracebacks
@@ -54,15 +54,42 @@ class Checkpoints:
             self.mngr = ocp.CheckpointManager(self.dir, options=opts, item_names=("state", "meta"))
 
     def save(self, step: int, state: Any, meta: dict, force: bool = False) -> None:
+        """Starts writing checkpoint ``step`` (orbax finishes it in the background; a write that failed
+        surfaces here, at the next save, or at ``wait``/``close``: a WriteError)."""
         state = jax.tree.map(np.asarray, state)
-        self.mngr.save(
-            step,
-            args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)),
-            force=force,
-        )
+        with self._writing(step):
+            self.mngr.save(
+                step,
+                args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)),
+                force=force,
+            )
+
+    @contextlib.contextmanager
+    def _writing(self, step: int | None = None):
+        """orbax's and tensorstore's failures to write (OSError, RESOURCE_EXHAUSTED, from its thread) as one
+        WriteError naming the folder; anything else as it is."""
+        try:
+            yield
+        except Exception as e:
+            text = str(e)
+            if not (isinstance(e, OSError) or "RESOURCE_EXHAUSTED" in text or "No space left" in text):
+                raise
+            why = e.strerror if isinstance(e, OSError) and e.strerror else "No space left on device"
+            if "Read-only" in text or (isinstance(e, OSError) and e.errno == 30):
+                why = "Read-only file system"
+            raise WriteError(f"{self.dir}: cannot write a checkpoint ({why})") from None
 
     def steps(self) -> list[int]:
         return sorted(self.mngr.all_steps())
+
+    @staticmethod
+    def committed_in(folder: Path) -> list[int]:
+        """The steps whose checkpoints are complete in ``folder`` (orbax renames a finished one, written as
+        ``N.orbax-checkpoint-tmp``, to its number)."""
+        try:
+            return sorted(int(p.name) for p in Path(folder).iterdir() if p.name.isdigit() and p.is_dir())
+        except OSError:
+            return []
 
     def restore(self, like: Any) -> tuple[int, Any, dict, list[str]]:
         """(step, state, meta, warnings) of the newest checkpoint that reads back whole; the damaged
@@ -111,8 +138,13 @@ class Checkpoints:
         return f"damaged checkpoints {', '.join(map(str, steps))} moved to {aside}; the run writes them afresh"
 
     def wait(self) -> None:
-        self.mngr.wait_until_finished()
+        with self._writing():
+            self.mngr.wait_until_finished()
 
     def close(self) -> None:
-        self.mngr.wait_until_finished()
-        self.mngr.close()
+        try:
+            with self._writing(), contextlib.redirect_stderr(io.StringIO()):  # its thread's own traceback
+                self.mngr.wait_until_finished()
+        finally:
+            with contextlib.suppress(Exception), contextlib.redirect_stderr(io.StringIO()):
+                self.mngr.close()

@@ -41,6 +41,7 @@ class Parser(argparse.ArgumentParser):
 
     def parse_known_args(self, args=None, namespace=None):
         self.given = list(sys.argv[1:] if args is None else args)
+        self._once(self.given)
         ns, extra = super().parse_known_args(args, namespace)
         for a in self._actions:  # `--configs wheel wheel` would run or tabulate the wheel twice
             v = getattr(ns, a.dest, None)
@@ -48,12 +49,30 @@ class Parser(argparse.ArgumentParser):
                 twice = [x for i, x in enumerate(v) if x in v[:i]]
                 if twice:
                     self.error(f"argument {'/'.join(a.option_strings) or a.dest}: {twice[0]} given twice")
+        for a in self._actions:  # `--out ""` would fall back to the default folder
+            if a.option_strings and getattr(ns, a.dest, None) == "" and a.dest in ("out", "resume", "genome"):
+                self.error(f"argument {'/'.join(a.option_strings)}: an empty name")
         pairs = {}  # `--set k=1 --set k=2`: the later would win without a word
         for p in getattr(ns, "set", None) or []:
             k, _, v = (x.strip() for x in p.partition("="))
             if pairs.setdefault(k, v) != v:
                 self.error(f"argument --set: {k} given twice ({k}={pairs[k]} and {k}={v})")
         return ns, extra
+
+    def _once(self, given: list[str]) -> None:
+        """An option given twice (``--generations 3 ... --generations 1``) is refused: the later would win
+        without a word. Options that collect (``--set``) may repeat; a subcommand checks its own."""
+        seen: dict[str, str] = {}
+        for k, word in enumerate(given):
+            if word == "--":
+                break
+            action = self._option_string_actions.get(word.split("=", 1)[0])
+            if action is None or isinstance(action, argparse._AppendAction | argparse._CountAction):
+                continue
+            said = word if "=" in word or action.nargs == 0 or k + 1 == len(given) else f"{word} {given[k + 1]}"
+            if action.dest in seen:
+                self.error(f"argument {word.split('=', 1)[0]}: given twice ({seen[action.dest]} and {said})")
+            seen[action.dest] = said
 
     def error(self, message: str):
         hint = ""
@@ -133,6 +152,8 @@ def script(main) -> None:
     stderr naming it and exit 2, no traceback, as for ``mtran``."""
     prog = Path(sys.argv[0]).name
     try:
+        if line := _env.environment_line():
+            raise MtranError(line)
         main()
     except KeyboardInterrupt as e:  # Ctrl-C, or a run that a signal stopped (runner.finished says where)
         print(f"{prog}: interrupted{f': {e}' if str(e) else ''}", file=sys.stderr)
@@ -713,6 +734,8 @@ def main(argv=None) -> int:
     # commands a KeyboardInterrupt (nothing of theirs needs a checkpoint)
     args.signals = Signals() if args.cmd == "evolve" else Interrupts()
     try:
+        if args.cmd != "compare" and (line := _env.environment_line()):  # JAX or XLA would refuse them later
+            raise MtranError(line)
         if args.cmd in ("validate", "show", "export-mjcf", "simulate"):  # MuJoCo C only: leave any GPU alone
             from .runner import cpu_only
 

@@ -66,12 +66,27 @@ def to_json(g: Genome) -> dict:
     return {"weights": np.asarray(g.weights).astype(int).tolist(), "init": np.asarray(g.init).astype(float).tolist()}
 
 
+def _not_a_number(x, at=()):
+    """(the index, the value) of the first entry of nested lists that is not a JSON number, or None."""
+    if isinstance(x, list):
+        for k, v in enumerate(x):
+            if (bad := _not_a_number(v, (*at, k))) is not None:
+                return bad
+        return None
+    return None if isinstance(x, int | float) and not isinstance(x, bool) else (at, x)
+
+
 def from_json(d: dict, num: int, batch: bool = False) -> Genome:
     """A genome read from a file (``batch``: a list of them), checked: the shapes of ``num`` CPGs,
     weights in {-1, 0, 1} with a zero diagonal, finite float32 initial states; anything else is an
     MtranError naming the entry."""
     from .errors import MtranError
 
+    if not isinstance(d, dict):
+        raise MtranError(f"genome: expected an object with 'weights' and 'init', got {type(d).__name__}")
+    for name in ("weights", "init"):  # numpy would take true as 1 and "1" as 1
+        if (at := _not_a_number(d.get(name, []))) is not None:
+            raise MtranError(f"genome: {name}{''.join(f'[{k}]' for k in at[0])} = {at[1]!r}: not a JSON number")
     try:  # float64 first: an int8 cast would turn 0.5 into 0 and 300 into an OverflowError
         w = np.asarray(d["weights"], np.float64)
         i = np.asarray(d["init"], np.float64)

@@ -9,6 +9,7 @@ The run folder (checkpoints, metrics.jsonl, progress, time limit, signals) is a 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import time
 from collections.abc import Callable, Sequence
@@ -183,7 +184,11 @@ def train(step: Callable, loop: Loop, total: int, cfg, callbacks: Sequence[Callb
             _record(loop, gm, tolerance, window)
             for cb in callbacks:
                 cb.after(loop, gm)
-    finally:
+    except BaseException:  # every callback stops; the first error is the one that says what happened
         for cb in callbacks:
-            cb.stopping(loop)
+            with contextlib.suppress(Exception):
+                cb.stopping(loop)
+        raise
+    for cb in callbacks:
+        cb.stopping(loop)
     return loop

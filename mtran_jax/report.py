@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from . import analysis, episode, genome, mjcf, simulate
-from .errors import json_text
+from .errors import WriteError, json_text
 from .settings import typed
 
 
@@ -22,7 +22,15 @@ def _fitness_of(cfg) -> str:
 
 def write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool = True) -> None:
     """The run's report; best.json carries the configuration itself (``config_data``), so the gait
-    replays without the file it came from (``mtran simulate --genome best.json``)."""
+    replays without the file it came from (``mtran simulate --genome best.json``). A file that cannot
+    be written (a full disk: PIL's, matplotlib's or our own OSError) is a WriteError naming it."""
+    try:
+        _write_run(out, morph, config_data, cfg, result, log, video)
+    except OSError as e:
+        raise WriteError(f"{e.filename or out}: cannot write the report ({e.strerror or e})") from None
+
+
+def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool) -> None:
     mjm = mjcf.build_model(morph, cfg)  # with connection sensors
     ep = episode.make_episode(mjm, morph, cfg)
     multi = len(result.best) > 1

@@ -11,7 +11,7 @@ import shutil
 import socket
 from pathlib import Path
 
-from .errors import MtranError, decode_json, read_bytes, read_json
+from .errors import MtranError, WriteError, decode_json, read_bytes, read_json
 
 RUN_FILES = ("config.json", "metrics.jsonl", "best.json", "fitness.png", "gait.png", "playback.csv")
 RUN_FILES += ("best_gait.mp4", "best_gait.gif")
@@ -58,21 +58,16 @@ def read_history(f: Path) -> list[dict]:
     return rows
 
 
-def write(path: Path, text: str, generation: int | None = None) -> None:
+def write(path: Path, text: str) -> None:
     """A run file written whole or not at all (a temporary beside it, then renamed); a full disk or a
-    read-only folder is one line naming the file (and where the run stopped: its checkpoint stays)."""
+    read-only folder is a WriteError naming the file (the run adds where it stopped)."""
     tmp = path.with_name(f".{path.name}.tmp")
     try:
         tmp.write_text(text)
         os.replace(tmp, path)
     except OSError as e:
         tmp.unlink(missing_ok=True)
-        where = (
-            f": stopped at generation {generation}, its last checkpoint kept; resume once it can be written"
-            if generation
-            else ""
-        )
-        raise MtranError(f"{path}: cannot write ({e.strerror or e}){where}") from None
+        raise WriteError(f"{path}: cannot write ({e.strerror or e})") from None
 
 
 def best_file(path: str | Path, said: str = "") -> str:
@@ -126,37 +121,66 @@ def is_run(out: Path) -> bool:
 
 def _owned(out: Path) -> list[Path]:
     """The entries of ``out`` a run writes: its files, checkpoints, and seed_<S> folders of its files."""
-    paths = [out / n for n in RUN_FILES + RUN_DIRS if (out / n).exists()]
-    for d in out.glob("seed_*"):
-        if d.is_dir() and d.name[5:].lstrip("-").isdigit() and all(p.name in RUN_FILES for p in d.iterdir()):
-            paths.append(d)
-    return paths
+    paths = [out / n for n in RUN_FILES + RUN_DIRS if (out / n).exists() or (out / n).is_symlink()]
+    return paths + [d for d in out.glob("seed_*") if d.name[5:].lstrip("-").isdigit()]
+
+
+def _foreign(out: Path) -> str | None:
+    """What in a run's folder ``--force`` would have to delete that a run did not write (a link, a
+    folder where a run writes a file, a user's file in a seed_<S> folder), named; None if nothing."""
+    for p in _owned(out):
+        if p.is_symlink():
+            return f"{p} is a link (a run writes no links)"
+        if p.name in RUN_FILES and not p.is_file():
+            return f"{p} is not a file (a run writes a file there)"
+        if p.name not in RUN_FILES and not p.is_dir():
+            return f"{p} is not a folder (a run writes a folder there)"
+        if p.name.startswith("seed_"):
+            other = sorted(c.name for c in p.iterdir() if c.name not in RUN_FILES + RUN_DIRS or c.is_symlink())
+            if other:
+                return f"{p} holds files no run wrote ({', '.join(other[:3])})"
+    return None
+
+
+def _contents(out: Path) -> list[str]:
+    """The names in ``out`` but what a start that stopped early leaves (its stale lock, an empty
+    checkpoints folder)."""
+    names = []
+    for p in sorted(out.iterdir()):
+        if p.name == LOCK or (p.name == "checkpoints" and p.is_dir() and not p.is_symlink() and not any(p.iterdir())):
+            continue
+        names.append(p.name + ("/" if p.is_dir() else ""))
+    return names
 
 
 def prepare(out: Path, force: bool) -> None:
-    """Make ``out`` ready for a new run: refuse a run already there (unless ``force``: then its own
-    files go, nothing else) and a folder whose config.json or checkpoints are not a run's."""
+    """Make ``out`` ready for a new run: a folder that holds anything but a run's own files (and what a
+    start that stopped early leaves) is refused, with or without ``force``, naming what is in it; a
+    run already there is refused unless ``force``, which first checks everything it would delete
+    (links, a user's files) and then deletes all of it or nothing."""
     if out.exists() and not out.is_dir():
         raise MtranError(f"output folder {out}: a file, not a folder")
     if out.exists():
         if is_run(out):
             if not force:
                 raise MtranError(
-                    f"{out} already holds a run: use --resume {shlex.quote(str(out))} to continue it, or --force to replace it"
+                    f"{out} already holds a run: use --resume {shlex.quote(str(out))} to continue it, or --force "
+                    "to replace it"
                 )
+            if why := _foreign(out):
+                raise MtranError(f"--force {out}: {why}; nothing was removed: remove it yourself or choose another --out")
             for p in _owned(out):
                 shutil.rmtree(p) if p.is_dir() else p.unlink()
         elif (out / "config.json").exists():
             raise MtranError(
                 f"{out}: its config.json is not a run's; --force removes only a run's own files: choose another --out"
             )
-        elif (out / "checkpoints").exists():
-            if not force:
-                raise MtranError(
-                    f"{out} holds checkpoints but no run's config.json (a run stopped before it started, or "
-                    "another tool's): --force removes them, or choose another --out"
-                )
-            shutil.rmtree(out / "checkpoints")
+        elif names := _contents(out):
+            shown = ", ".join(names[:5]) + (f" and {len(names) - 5} more" if len(names) > 5 else "")
+            raise MtranError(
+                f"{out} is not empty and holds no run ({shown}): a run writes only into an empty folder or its own; "
+                "choose another --out"
+            )
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".write_test"

@@ -9,6 +9,7 @@ stream it would draw alone.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
@@ -37,7 +38,7 @@ from . import (
 )
 from . import live as live_curves
 from . import settings as S
-from .errors import MtranError, read_json
+from .errors import MtranError, WriteError, read_json
 from .loop import Loop, init_state, make_step, train
 
 RESUMABLE = {"ga.generations", "run.devices"}  # settings a resumed run may change
@@ -380,11 +381,29 @@ def evolve(
         signals.check()
         trained = True
         loop = train(step, loop, S.typed(cfg).ga.generations, cfg, cbs + [signals])
+        return _result(setup, loop, morph, outputs, log, video)
+    except WriteError as e:  # a full disk: where the run stopped, and what a resume will use
+        raise WriteError(f"{e}: {_stopped_at(setup, loop)}") from None
     finally:
         sim.close()
         for cb in cbs if not trained else []:  # a start that failed: the checkpoints closed, nothing saved
-            cb.stopping(loop)
-    return _result(setup, loop, morph, outputs, log, video)
+            with contextlib.suppress(Exception):
+                cb.stopping(loop)
+
+
+def _stopped_at(setup: Setup, loop: Loop) -> str:
+    """Where a run that could not write stopped, and the checkpoint (complete on disk) a resume uses."""
+    done = checkpoint.Checkpoints.committed_in(setup.out / "checkpoints") if setup.out is not None else []
+    where = f"stopped at generation {loop.generation}; "
+    if not done:
+        return where + "no checkpoint is complete: free space, then run the same command again"
+    return where + f"the last complete checkpoint is generation {done[-1]}: free space, then {_resume_line(setup.out)}"
+
+
+def _resume_line(out: Path) -> str:
+    import shlex
+
+    return f"resume with mtran evolve --resume {shlex.quote(str(out))}"
 
 
 def _watchers(setup: Setup, sim, loop: Loop, progress: bool, limit: tuple, live, log) -> list:

@@ -212,6 +212,7 @@ def load(path: str | Path | None = None, saved: Settings | None = None, source: 
 
 
 _POSITIVE = (lambda v: v > 0, "must be positive")
+_ANY = (lambda v: True, "")  # only the magnitude every number setting has
 _NOT_NEGATIVE = (lambda v: v >= 0, "must not be negative")
 
 
@@ -282,7 +283,25 @@ RANGES = {
     "perturb.no_load_speed": _unit(hi_open=True),
     "perturb.push_force": (lambda v: 0 <= v <= 1000, "must be in [0, 1000] N"),
     "perturb.push_seconds": _NOT_NEGATIVE,
+    "cpg.beta": _NOT_NEGATIVE,
+    "cpg.a": (lambda v: v >= 0, "must not be negative (the weights give the coupling its sign)"),
+    "cpg.m1": _NOT_NEGATIVE,
+    "cpg.m2": _NOT_NEGATIVE,
+    "cpg.k": _ANY,  # eq. (6)'s gain: a negative one feeds the angle back the other way
+    "cpg.w0": _NOT_NEGATIVE,
+    "cpg.u_e": _ANY,
+    "cpg.u_min": _ANY,  # u_min < u_max, v_min < v_max: ``_relations``
+    "cpg.u_max": _ANY,
+    "cpg.v_min": _ANY,
+    "cpg.v_max": _ANY,
+    "module.shrink": _ANY,  # 0 <= shrink < pitch / 4: ``_relations``
+    "fitness.a": _ANY,  # eq. (7)'s weights: a user may score another way
+    "fitness.b": _ANY,
+    "fitness.c": _ANY,
+    "es.weight_scale": _NOT_NEGATIVE,
+    "run.seed": _ANY,  # |seed| < 2^31 as every integer setting
 }
+MAGNITUDE = 1e12  # every number setting: far past any meaningful value, far inside float32 (3e38)
 
 
 def _relations(tree: Settings) -> list[tuple[bool, str, str]]:
@@ -329,7 +348,10 @@ def validate(tree: Settings) -> None:
     between settings."""
     for key, (ok, why) in RANGES.items():
         ns, k = key.split(".")
-        if not ok(tree[ns][k]):
+        v = tree[ns][k]
+        if isinstance(v, float) and not abs(v) <= MAGNITUDE:  # 1e308 would overflow float32 to inf
+            raise MtranError(f"setting {key}: {v:g} is out of range (|value| <= {MAGNITUDE:g})")
+        if not ok(v):
             raise MtranError(f"setting {key}: {why}")
     for ok, key, why in _relations(tree):
         if not ok:

@@ -39,12 +39,58 @@ def test_force_replaces_a_run_and_keeps_the_users_files(tmp_path):
     assert not (out / runfolder.LOCK).exists()  # released at the end
 
 
-def test_checkpoints_without_a_run_are_not_adopted(tmp_path):
+def test_checkpoints_without_a_run_are_not_adopted_nor_removed(tmp_path):
     (tmp_path / "checkpoints" / "3").mkdir(parents=True)
-    with pytest.raises(MtranError, match="checkpoints but no run"):
-        runfolder.prepare(tmp_path, False)
-    runfolder.prepare(tmp_path, True)
-    assert not (tmp_path / "checkpoints").exists()
+    for force in (False, True):
+        with pytest.raises(MtranError, match=r"is not empty and holds no run \(checkpoints/\)"):
+            runfolder.prepare(tmp_path, force)
+    assert (tmp_path / "checkpoints" / "3").is_dir()
+
+
+def test_a_folder_a_start_left_empty_is_taken_and_one_of_a_users_files_never(tmp_path):
+    """What a start that stopped early leaves (an empty checkpoints/ folder) is taken; a folder that
+    holds files named like a run's output but no config.json is refused, with or without --force,
+    and its files stay as they were."""
+    (tmp_path / "a" / "checkpoints").mkdir(parents=True)
+    runfolder.prepare(tmp_path / "a", False)
+    mine = tmp_path / "b"
+    mine.mkdir()
+    (mine / "metrics.jsonl").write_text("my own numbers")
+    (mine / "fitness.png").write_bytes(b"my picture")
+    for force in (False, True):
+        with pytest.raises(MtranError, match=r"b is not empty and holds no run \(fitness.png, metrics.jsonl\)"):
+            tiny_run(mine, force)
+    assert (mine / "metrics.jsonl").read_text() == "my own numbers" and sorted(os.listdir(mine)) == [
+        "fitness.png",
+        "metrics.jsonl",
+    ]
+
+
+@pytest.mark.parametrize("what", ["link", "a users file in a seed folder", "a folder for a file"])
+def test_force_checks_all_it_would_delete_first_and_then_deletes_all_or_nothing(tmp_path, what):
+    out = tmp_path / "r"
+    tiny_run(out)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep.txt").write_text("mine")
+    if what == "link":
+        import shutil
+
+        shutil.rmtree(out / "checkpoints")
+        (out / "checkpoints").symlink_to(elsewhere)
+        said = "checkpoints is a link"
+    elif what == "a users file in a seed folder":
+        (out / "seed_3").mkdir()
+        (out / "seed_3" / "notes.txt").write_text("mine")
+        said = r"seed_3 holds files no run wrote \(notes.txt\)"
+    else:
+        (out / "gait.png").mkdir()
+        said = "gait.png is not a file"
+    before = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*"))
+    with pytest.raises(MtranError, match=f"--force .*{said}.*; nothing was removed"):
+        tiny_run(out, force=True)
+    assert sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*")) == before
+    assert (elsewhere / "keep.txt").read_text() == "mine"
 
 
 def test_one_process_owns_a_folder_and_stale_locks_are_taken_over(tmp_path):
@@ -254,7 +300,7 @@ def test_a_full_disk_is_one_line_and_the_last_checkpoint_resumes(tmp_path, monke
         return real(self, text, *args, **kwargs)
 
     monkeypatch.setattr(Path, "write_text", full_disk)
-    with pytest.raises(MtranError, match=r"metrics.jsonl: cannot write \(No space left on device\): stopped at gen"):
+    with pytest.raises(MtranError, match=r"metrics.jsonl: cannot write \(No space left on device\): stopped at gen.*the last complete checkpoint is generation"):
         runner.evolve("two_module", tmp_path / "r", cfg, backend="cpu", outputs=False)
     monkeypatch.undo()
     assert len((tmp_path / "r" / "metrics.jsonl").read_text().splitlines()) == 2  # whole, not half-written
@@ -262,3 +308,63 @@ def test_a_full_disk_is_one_line_and_the_last_checkpoint_resumes(tmp_path, monke
     resumed = runner.evolve(resume=tmp_path / "r", outputs=False)
     strip = lambda h: [[{k: v for k, v in g.items() if k != "seconds"} for g in run] for run in h]  # noqa: E731
     assert strip(resumed.history) == strip(full.history)
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 200 KiB filesystem of its own (tmpfs; root can mount one): a run fills it within a few
+    generations. Skipped, with the reason, where this machine cannot mount one."""
+    import subprocess
+
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    r = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)], capture_output=True, text=True)
+    if r.returncode != 0:
+        pytest.skip(f"cannot mount a small filesystem here ({r.stderr.strip() or 'mount failed'}): run as root")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+def test_a_full_disk_says_which_checkpoint_a_resume_uses_and_the_resume_continues_exactly(tmp_path, small_disk):
+    """On a real full filesystem (orbax's own writes fail in its thread, or metrics.jsonl's): one line
+    naming the file, where the run stopped and the last complete checkpoint, which exists and resumes."""
+    import subprocess
+
+    cfg = settings.override(
+        settings.defaults(), {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 40, "ga.stop_tolerance": 0.0}
+    )
+    full = runner.evolve("two_module", tmp_path / "full", cfg, backend="cpu", outputs=False)
+    out = small_disk / "r"
+    with pytest.raises(MtranError) as e:
+        runner.evolve("two_module", out, cfg, backend="cpu", outputs=False)
+    said = re.fullmatch(
+        r"(\S+): cannot write( a checkpoint)? \(No space left on device\): stopped at generation (\d+); the last "
+        r"complete checkpoint is generation (\d+): free space, then resume with mtran evolve --resume (\S+)",
+        str(e.value),
+    )
+    assert said, str(e.value)
+    assert said[1] in (str(out / "metrics.jsonl"), str(out / "checkpoints")) and said[5] == str(out)
+    last = int(said[4])
+    assert 0 < last < int(said[3]) < 40 and (out / "checkpoints" / str(last)).is_dir()
+    subprocess.run(["mount", "-o", "remount,size=20m", str(small_disk)], check=True)
+    resumed = runner.evolve(resume=out, outputs=False)
+    strip = lambda h: [[{k: v for k, v in g.items() if k != "seconds"} for g in run] for run in h]  # noqa: E731
+    assert strip(resumed.history) == strip(full.history)
+
+
+def test_a_full_disk_while_the_report_is_written_is_one_line_naming_the_file(tmp_path, monkeypatch):
+    import errno
+
+    from mtran_jax import analysis
+
+    def full(path, *args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(analysis, "plot_fitness", full)
+    cfg = settings.override(settings.defaults(), TINY)
+    out = tmp_path / "r"
+    with pytest.raises(MtranError, match=re.escape(f"{out / 'fitness.png'}: cannot write the report (No space left on ")):
+        runner.evolve("two_module", out, cfg, backend="cpu", video=False)
+    assert (out / "checkpoints" / "1").is_dir() and not (out / runfolder.LOCK).exists()
