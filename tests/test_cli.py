@@ -68,6 +68,13 @@ BAD = [
     (["bench", "--no-mjx", "--cpu-pops"], "nothing to do"),
     (["compare", "/nonexistent", "--out", "/proc/c"], "/nonexistent: not a run folder"),
     (["evolve", "two_module", "--num-processes", "2", "--process-id", "0"], "give --coordinator too"),
+    (["evolve", "two_module", "--generations", "3", "--quiet", "--generations", "1"],
+     "argument --generations: given twice (--generations 3 and --generations 1)"),  # the later would win
+    (["simulate", "two_module", "--out", "/tmp/s", "--no-video", "--no-video"], "argument --no-video: given twice"),
+    (["evolve", "two_module", "--out", ""], "argument --out: an empty name"),  # it fell back to runs/two_module
+    (["evolve", "two_module", "--set", "cpg.k=1e308"], "setting cpg.k: 1e+308 is out of range (|value| <= 1e+12)"),
+    (["evolve", "two_module", "--optimizer", "evosax:CMA-ES"], "expected evosax:NAME"),
+    (["evolve", "two_module", "--optimizer", "cma"], "argument --optimizer: 'cma' is not one of ga, es"),
     (
         ["evolve", "two_module", "--coordinator", "localhost:1", "--num-processes", "2", "--process-id", "5"],
         "process id 5 is not in 0..1",
@@ -447,3 +454,33 @@ def test_a_backend_jax_cannot_start_is_one_line(tmp_path):
     assert p.returncode == 2 and p.stderr.strip() == (
         "terrains.py: error: MUJOCO_GL=bogus: not a renderer MuJoCo knows (egl, osmesa, glfw or disabled)"
     )
+
+
+@pytest.mark.hostile
+@pytest.mark.parametrize(
+    "env, said",
+    [
+        ({"JAX_PLATFORMS": "bogus"}, "JAX could not start JAX_PLATFORMS=bogus: 'bogus' is not a platform JAX knows"),
+        ({"XLA_FLAGS": "--bogus"}, "XLA_FLAGS='--bogus': XLA refuses it (Unknown flag in XLA_FLAGS: --bogus)"),
+    ],
+)
+def test_an_environment_jax_or_xla_refuse_is_one_line_whatever_the_backend(tmp_path, env, said):
+    """Before: JAX_PLATFORMS=bogus passed unseen under --backend cpu; XLA_FLAGS=--bogus was XLA's fatal log."""
+    for args in (["evolve", "two_module", "--backend", "cpu", "--out", str(tmp_path / "r")], ["validate", "wheel"]):
+        p = subprocess.run([sys.executable, "-m", "mtran_jax.cli", *args], capture_output=True, text=True,
+                           env={**os.environ, **env}, timeout=300)  # fmt: skip
+        lines = p.stderr.strip().splitlines()
+        assert p.returncode == 2 and len(lines) == 1 and lines[0].startswith(f"mtran {args[0]}: error: {said}"), lines
+    p = subprocess.run([sys.executable, "experiments/basic_cpg.py", "--out", str(tmp_path / "b")], capture_output=True,
+                       text=True, env={**os.environ, **env}, timeout=300)  # fmt: skip
+    assert p.returncode == 2 and said in p.stderr and "Traceback" not in p.stderr and not (tmp_path / "r").exists()
+
+
+@pytest.mark.hostile
+@pytest.mark.parametrize("value", ["true", '"1"', "null"])
+def test_a_genome_entry_that_is_no_json_number_is_refused_naming_it(tmp_path, value):
+    g = json.loads(open(THREAD_BEST).read())["genome"]
+    text = json.dumps(g).replace('"weights": [[0', f'"weights": [[{value}', 1)
+    (tmp_path / "g.json").write_text(text)
+    rc, _, err = mtran("simulate", "thread", "--genome", str(tmp_path / "g.json"), "--out", str(tmp_path / "s"))
+    assert rc == 2 and f"weights[0][0] = {json.loads(value)!r}: not a JSON number" in err, err
