@@ -139,6 +139,20 @@ def test_network_variants_runs_at_a_tiny_size(tmp_path):
     assert [r["variant"].split()[0] for r in d["rows"]] == ["global", "symmetric", "local"]
 
 
+def test_optimizers_compares_at_one_budget_and_resumes_its_folders(tmp_path):
+    from experiments import optimizers
+
+    args = ["--out", str(tmp_path), "--config", "two_module", "--seeds", "0-1", "--population", "5"]
+    args += ["--generations", "2", "--seconds", "0.3", "--optimizers", "ga", "es", "evosax:SNES"]
+    d = optimizers.main(args)
+    assert [r["optimizer"] for r in d["rows"]] == ["ga", "es", "evosax:SNES"]
+    assert [r["evaluations_per_generation"] for r in d["rows"]] == [5, 5, 5] and (tmp_path / "optimizers.png").exists()
+    assert all(r["generations"] == [2, 2] and len(r["best_fitness"]) == 2 for r in d["rows"])
+    again = optimizers.main(args)  # the finished folders are read back, not run again
+    assert [r["best_fitness"] for r in again["rows"]] == [r["best_fitness"] for r in d["rows"]]
+    assert strict((tmp_path / "optimizers.json").read_text())["rows"][2]["median"] == d["rows"][2]["median"]
+
+
 def test_connection_force_runs_on_a_short_episode(tmp_path):
     from experiments import connection_force
 
