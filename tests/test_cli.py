@@ -82,6 +82,7 @@ BAD = [
 ]
 
 
+@pytest.mark.hostile
 @pytest.mark.parametrize("args,message", BAD, ids=[" ".join(b[0][:3]) for b in BAD])
 def test_bad_input_is_one_line_and_nonzero(args, message):
     rc, out, err = mtran(*args)
