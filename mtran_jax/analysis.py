@@ -58,9 +58,11 @@ def write_playback(path: str | Path, time_s: np.ndarray, angles: np.ndarray, nam
 
 
 def plot_fitness(
-    path: str | Path, histories: list[list[dict]], labels: list[str] | None = None, title: str = ""
+    path: str | Path, histories: list[list[dict]], labels: list[str] | None = None, title: str = "", robust=None
 ) -> Path:
-    """Best and mean fitness versus generation (like Fig. 8)."""
+    """Best and mean fitness versus generation (like Fig. 8); with ``robust`` (a robustness record per
+    run, or None), the best gait's median over fresh worlds marked after the last generation, its q10
+    to q90 as a bar."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -72,6 +74,11 @@ def plot_fitness(
         lab = labels[i] if labels else f"run {i}"
         line = ax.plot(g, [r["best"] for r in h], label=f"{lab} best")[0]
         ax.plot(g, [r["mean"] for r in h], "--", color=line.get_color(), alpha=0.6, label=f"{lab} mean")
+        rec = (robust or [None] * len(histories))[i]
+        if rec and rec.get("worlds") and g and rec["median"] > -1e5:  # not where most worlds failed (-1e6)
+            lo, hi = rec["median"] - rec["q10"], rec["q90"] - rec["median"]
+            ax.errorbar([g[-1] + 0.5], [rec["median"]], yerr=[[max(lo, 0)], [max(hi, 0)]], fmt="D", ms=4,
+                        color=line.get_color(), capsize=3, label=f"{lab} fresh worlds (median, q10-q90)")  # fmt: skip
     ax.set_xlabel("generation")
     ax.set_ylabel("fitness (eq. 7)")
     ax.set_title(title)

@@ -417,6 +417,7 @@ def cmd_simulate(args) -> int:
     metrics, traj = simulate.run(mjm, ep, g)
     doc = {k: float(np.asarray(getattr(metrics, k))) for k in metrics._fields}
     doc["speed_cm_s"] = analysis.speed_cm_s(traj.com, ep.seconds) if doc["valid"] else float("nan")
+    doc["robustness"] = _robustness(mjm, ep, g, cfg, data.get("seed", 0) if isinstance(data.get("seed"), int) else 0)
     (out / "metrics.json").write_text(json_text(doc, indent=1))  # a failed episode's terms: null
     names = morph.joint_names()
     header = [
@@ -445,6 +446,24 @@ def cmd_simulate(args) -> int:
         )
         return 1
     return 0
+
+
+def _robustness(mjm, ep, g, cfg, seed: int) -> dict | None:
+    """The gait's robustness record on the cpu backend (the worlds of the run's seed, ``robustness``)."""
+    import jax
+    import numpy as np
+
+    from . import robustness
+    from .cpu_backend import CpuBackend
+
+    sim = CpuBackend(mjm, ep)
+    try:
+        records = robustness.judge(sim, jax.tree.map(lambda x: np.asarray(x)[None], g), [seed], cfg, mjm, ep)
+    finally:
+        sim.close()
+    if records:
+        print(f"mtran simulate: robustness: {robustness.line(records[0])}", file=sys.stderr)
+    return records[0] if records else None
 
 
 def _intended_backend(args) -> str:
@@ -581,7 +600,9 @@ def cmd_evolve(args) -> int:
         return 130
     best = res.best if distributed.is_primary() else []
     for b in best:
-        print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), "out": str(res.out)}))
+        share = (b.get("robustness") or {}).get("share")
+        robust = {} if share is None else {"robust_share": round(share, 3)}  # the median over fresh worlds / nominal
+        print(json.dumps({"seed": b["seed"], "best_fitness": round(b["fitness"], 4), **robust, "out": str(res.out)}))
     from .fitness import WORST
 
     failed = [str(b["seed"]) for b in best if b["fitness"] <= WORST]

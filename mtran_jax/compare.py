@@ -43,6 +43,8 @@ def summary(run: Path, rows: list[dict]) -> dict:
     if (run / "best.json").exists():
         b = read_json(run / "best.json")
         doc["replay_cpu_fitness"] = (b.get("replay_cpu") or {}).get("fitness")
+        rec = b.get("robustness") or {}  # runs of earlier versions have none
+        doc |= {"robust_median": rec.get("median"), "robust_share": rec.get("share")}
     return doc
 
 
@@ -65,10 +67,11 @@ def compare(folders: list[str | Path], out: str | Path) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "compare.json").write_text(json_text(doc, indent=1))
-    lines = ["| run | generations | best fitness | at | cm/s | Hz | final mean |", "|---|---|---|---|---|---|---|"]
+    lines = ["| run | generations | best fitness | fresh worlds: median (share) | at | cm/s | Hz | final mean |"]
+    lines += ["|---|---|---|---|---|---|---|---|"]
     lines += [
-        f"| {r['run']} | {r['generations']} | {r['best_fitness']:.1f} | {r['at_generation']} | {r['speed_cm_s']:.1f} | "
-        f"{r['frequency_hz']:.2f} | {r['final_mean']:.1f} |"
+        f"| {r['run']} | {r['generations']} | {r['best_fitness']:.1f} | {_robust(r)} | {r['at_generation']} | "
+        f"{r['speed_cm_s']:.1f} | {r['frequency_hz']:.2f} | {r['final_mean']:.1f} |"
         for r in rows
     ]
     lines.append(
@@ -77,6 +80,13 @@ def compare(folders: list[str | Path], out: str | Path) -> dict:
     (out / "compare.md").write_text("\n".join(lines) + "\n")
     _plot(out / "compare.png", best)
     return doc
+
+
+def _robust(row: dict) -> str:
+    if row.get("robust_median") is None:
+        return "-"
+    share = row.get("robust_share")
+    return f"{row['robust_median']:.1f} ({'-' if share is None else f'{100 * share:.0f}%'})"
 
 
 def _plot(path: Path, best: np.ndarray) -> None:

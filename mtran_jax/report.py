@@ -34,7 +34,9 @@ def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: boo
     mjm = mjcf.build_model(morph, cfg)  # with connection sensors
     ep = episode.make_episode(mjm, morph, cfg)
     multi = len(result.best) > 1
-    analysis.plot_fitness(out / "fitness.png", result.history, [f"seed {b['seed']}" for b in result.best], morph.name)
+    robust = [b.get("robustness") for b in result.best]
+    labels = [f"seed {b['seed']}" for b in result.best]
+    analysis.plot_fitness(out / "fitness.png", result.history, labels, morph.name, robust)
     for r, b in enumerate(result.best):
         folder = out / f"seed_{b['seed']}" if multi else out
         folder.mkdir(exist_ok=True)
@@ -52,6 +54,7 @@ def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: boo
             "speed_cm_s": None if found.get("speed") is None else 100 * found["speed"],
             "replay_cpu": {k: float(np.asarray(getattr(replay, k))) for k in replay._fields},
             "stopped": result.stopped[r],
+            "robustness": b.get("robustness"),  # fresh worlds and the chaos probe (robustness.py)
             "genome": genome.to_json(g),
             "settings": cfg,
         }
@@ -59,7 +62,7 @@ def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: boo
         analysis.write_playback(folder / "playback.csv", traj.time, traj.angles, morph.joint_names())
         analysis.plot_trajectory(folder / "gait.png", traj, morph.joint_names(), f"{morph.name}: best gait")
         if multi:
-            analysis.plot_fitness(folder / "fitness.png", [h], [f"seed {b['seed']}"], morph.name)
+            analysis.plot_fitness(folder / "fitness.png", [h], [f"seed {b['seed']}"], morph.name, [robust[r]])
         if video and typed(cfg).episode.seconds > 0:
             try:
                 from . import render

@@ -39,9 +39,11 @@ from . import (
 from . import live as live_curves
 from . import settings as S
 from .errors import MtranError, WriteError, read_json
+from .genome import Genome
 from .loop import Loop, init_state, make_step, train
 
 RESUMABLE = {"ga.generations", "run.devices"}  # settings a resumed run may change
+RESUMABLE |= {f"robustness.{k}" for k in ("worlds", "chaos", "chaos_scale")}  # what the report judges
 
 
 @dataclasses.dataclass
@@ -381,7 +383,7 @@ def evolve(
         signals.check()
         trained = True
         loop = train(step, loop, S.typed(cfg).ga.generations, cfg, cbs + [signals])
-        return _result(setup, loop, morph, outputs, log, video)
+        return _result(setup, loop, morph, outputs, log, video, sim)
     except WriteError as e:  # a full disk: where the run stopped, and what a resume will use
         raise WriteError(f"{e}: {_stopped_at(setup, loop)}") from None
     finally:
@@ -425,8 +427,9 @@ def _check_live(live, out) -> None:
         live_curves.writer_class()
 
 
-def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool) -> Result:
-    """The run's result; a finished (or time-limited) run's report written into its folder."""
+def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool, sim) -> Result:
+    """The run's result; a finished (or time-limited) run's report written into its folder, each best
+    gait judged for robustness on the run's backend first (``sim``)."""
     if loop.reason is not None and loop.reason.startswith("signal"):
         gen, n = loop.generation, len(setup.seeds)
         return Result(setup.out, loop.history, [], [f"{loop.reason} at generation {gen}"] * n, loop.warnings, gen)
@@ -436,11 +439,28 @@ def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool) ->
         if why.startswith("mean fitness constant"):  # §III-D's rule ended it before ga.generations
             log(f"seed {seed}: {why}, the stop rule (ga.stop_tolerance=0 turns it off)")
     result = Result(setup.out, loop.history, _best(setup, loop), loop.stopped, loop.warnings)
+    if setup.out is not None and outputs:
+        _judge(sim, setup, result, log)
     if setup.out is not None and outputs and distributed.is_primary():
         from . import report
 
         report.write_run(setup.out, morph, setup.config_data, setup.cfg, result, log, video)
     return result
+
+
+def _judge(sim, setup: Setup, result: Result, log) -> None:
+    """Each seed's best gait judged in fresh worlds and by the chaos probe (``robustness.judge``), one
+    batch on the run's own backend; the record goes into its best entry and into the log."""
+    from . import robustness
+
+    if jax.process_count() > 1:  # the batch would have to be one global array over the processes
+        log("robustness: not judged in a run of several processes (mtran simulate judges its best.json)")
+        return
+    genomes = Genome(*(np.stack([np.asarray(b["genome"][i]) for b in result.best]) for i in range(2)))
+    records = robustness.judge(sim, genomes, setup.seeds, setup.cfg, sim.mjm, sim.ep)
+    for b, rec in zip(result.best, records or [], strict=False):
+        b["robustness"] = rec
+        log(f"seed {b['seed']}: robustness: {robustness.line(rec)}")
 
 
 def _build(setup: Setup, morph) -> tuple:

@@ -396,3 +396,21 @@ def test_evosax_names_islands_and_a_missing_extra_are_one_line(tmp_path, monkeyp
     with pytest.raises(MtranError, match=r'needs evosax: pip install -e "\.\[evosax\]"'):
         evolve("two_module", tmp_path / "a", tiny(), backend="cpu", optimizer="evosax:SNES")
     assert not (tmp_path / "a").exists()
+
+
+def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_and_compare(tmp_path):
+    from mtran_jax import compare, runner
+
+    cfg = tiny(**{"ga.generations": 2, "robustness.worlds": 4, "robustness.chaos": 2})
+    logs = []
+    res = runner.evolve("two_module", tmp_path / "r", cfg, seeds=[0, 1], backend="cpu", video=False, log=logs.append)
+    for r, seed in enumerate([0, 1]):
+        rec = json.loads((tmp_path / "r" / f"seed_{seed}" / "best.json").read_text())["robustness"]
+        assert rec == res.best[r]["robustness"] and rec["worlds"] == 4 and rec["chaos"]["draws"] == 2
+        assert rec["nominal"] == pytest.approx(res.best[r]["fitness"], rel=1e-6)  # the best, re-evaluated (cpu)
+        assert any(line.startswith(f"seed {seed}: robustness: median over 4 fresh worlds") for line in logs)
+    rows = compare.compare([tmp_path / "r"], tmp_path / "c")["runs"]
+    assert [x["robust_median"] for x in rows] == [b["robustness"]["median"] for b in res.best]
+    off = runner.evolve("two_module", tmp_path / "o", tiny(**{"ga.generations": 1, "robustness.worlds": 0,
+                        "robustness.chaos": 0}), backend="cpu", video=False)  # fmt: skip
+    assert "robustness" not in off.best[0] and json.loads((tmp_path / "o" / "best.json").read_text())["robustness"] is None

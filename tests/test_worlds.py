@@ -2,6 +2,7 @@
 aggregated by the replica statistic; K = 1 is the unperturbed run; bad ranges refused."""
 
 import json
+import re
 
 import jax
 import jax.numpy as jnp
@@ -156,3 +157,51 @@ def test_bad_replica_settings_are_refused_in_one_line(pair, said):
     with pytest.raises(MtranError) as e:
         settings.override(settings.defaults(), pair.split())
     assert str(e.value).startswith(said) and "\n" not in str(e.value)
+
+
+def test_a_robustness_record_is_the_same_for_the_same_gait_and_draws_worlds_no_run_draws(two_module):
+    from mtran_jax import robustness
+
+    morph, mjm, ep, cfg = two_module
+    pop = genome.population(jax.random.PRNGKey(5), 2, morph.num, cfg)
+    cpu = backends.make("cpu", mjm, ep)
+    try:
+        first = robustness.judge(cpu, pop, [3, 4], cfg, mjm, ep)
+        again = robustness.judge(cpu, pop, [3, 4], cfg, mjm, ep)
+        plain = cpu.evaluate(pop)
+    finally:
+        cpu.close()
+    strip = lambda recs: [{k: v for k, v in r.items() if k != "seconds"} for r in recs]  # noqa: E731
+    assert strip(first) == strip(again)  # cpu: bitwise the same record
+    for r, rec in enumerate(first):
+        assert rec["nominal"] == float(plain.fitness[r]) and rec["worlds"] == 16 and rec["chaos"]["draws"] == 4
+        assert rec["q10"] <= rec["median"] <= rec["q90"]
+        assert rec["share"] == (rec["median"] / rec["nominal"] if rec["nominal"] > 0 else None)
+    _, w = robustness.batch(pop, [3, 4], cfg, mjm.nbody, ep.n_ctrl)
+    assert w.friction.shape == (2, 1 + 16 + 4) and float(w.friction[0, 0]) == 1.0 and float(w.friction[0, -1]) == 1.0
+    r = worlds.ranges(settings.typed(cfg).perturb, ep.control_dt)
+    for seed in (3, 4):  # a run's replica worlds start from PRNGKey(seed): none of them is a probe's world
+        ran = worlds.for_generation(jax.random.PRNGKey(seed), r, 16, ep.num, mjm.nbody, ep.n_ctrl)
+        probe = np.asarray(w.friction[seed - 3, 1:17])
+        assert not np.isin(probe, np.asarray(ran.friction)).any()
+
+
+def test_the_chaos_probe_moves_only_the_initial_states_within_its_scale(two_module):
+    from mtran_jax import robustness
+
+    morph, mjm, ep, cfg = two_module
+    pop = genome.population(jax.random.PRNGKey(5), 1, morph.num, cfg)
+    g, _ = robustness.batch(pop, [0], cfg, mjm.nbody, ep.n_ctrl)
+    init, base = np.asarray(g.init[0], np.float64), np.asarray(pop.init[0], np.float64)
+    assert (np.asarray(g.weights[0]) == np.asarray(pop.weights[0])).all() and (init[:17] == base).all()
+    moved = np.abs(init[17:] - base) / np.maximum(np.abs(base), 1e-30)
+    assert moved.max() <= 1e-6 + 2**-23 and (init[17:] != base).any()  # the scale, to float32 rounding
+
+
+@pytest.mark.parametrize(
+    "pair, said",
+    [("robustness.worlds=-1", "must be in [0, 1024]"), ("robustness.chaos_scale=0", "must be in (0, 0.01]")],
+)
+def test_bad_robustness_settings_are_refused_in_one_line(pair, said):
+    with pytest.raises(MtranError, match=re.escape(f"setting {pair.split('=')[0]}: {said}")):
+        settings.override(settings.defaults(), [pair])
