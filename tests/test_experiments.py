@@ -153,6 +153,23 @@ def test_optimizers_compares_at_one_budget_and_resumes_its_folders(tmp_path):
     assert strict((tmp_path / "optimizers.json").read_text())["rows"][2]["median"] == d["rows"][2]["median"]
 
 
+def test_robustness_judges_a_gait_and_stores_its_record(tmp_path):
+    import shutil
+
+    from experiments import robustness
+
+    best = tmp_path / "best.json"
+    shutil.copy(GAITS / "thread_calibrated_best.json", best)
+    doc = strict(best.read_text())
+    doc["settings"]["episode"]["seconds"] = 1.0  # short episodes: what is judged is the gait's own run
+    doc["settings"]["robustness"] = {"worlds": 3, "chaos": 2}
+    best.write_text(json.dumps(doc))
+    rows = robustness.main([str(best), "--out", str(tmp_path / "t.json"), "--write"])
+    rec = strict(best.read_text())["robustness"]
+    assert rec["worlds"] == 3 and rec["chaos"]["draws"] == 2 and rec["median"] == rows[0]["median"]
+    assert strict((tmp_path / "t.json").read_text())["rows"][0]["nominal"] == rec["nominal"]
+
+
 def test_connection_force_runs_on_a_short_episode(tmp_path):
     from experiments import connection_force
 
