@@ -45,8 +45,9 @@ def main(argv=None) -> list[dict]:
     for path in args.best:
         rows.append(judge(path))
         r = rows[-1]
-        print(f"| {r['configuration']} | {path} | {r['nominal']:.1f} | {r['median']:.1f} | {r['q10']:.1f} | "
-              f"{r['q90']:.1f} | {_pct(r['share'])} | {r['failed']} | {_pct(r['chaos']['spread'])} |", flush=True)  # fmt: skip
+        cells = [r["configuration"], path, f"{r['nominal']:.1f}", f"{r['median']:.1f}", f"{r['q10']:.1f}"]
+        cells += [f"{r['q90']:.1f}", _pct(r["share"]), str(r["failed"]), _pct(r["chaos"]["spread"])]
+        print(f"| {' | '.join(cells)} |", flush=True)
         if args.write:
             doc = read_json(path)
             doc["robustness"] = {k: v for k, v in r.items() if k not in ("gait", "configuration", "recorded_fitness")}

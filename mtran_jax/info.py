@@ -66,7 +66,8 @@ def lines() -> list[str]:
         f"JAX {jax.__version__} (jaxlib {_version('jaxlib')}; CUDA plugin: "
         f"{', '.join(f'{d} {_version(d)}' for d in cuda) or 'none'}), default backend {jax.default_backend()}",
         "devices: " + ", ".join(f"{d.platform}:{d.id} {d.device_kind}" for d in devices),
-        f"MuJoCo {_version('mujoco')}, MJX {_version('mujoco-mjx')}, warp-lang {_version('warp-lang') or 'not installed'}",
+        f"MuJoCo {_version('mujoco')}, MJX {_version('mujoco-mjx')}, "
+        f"warp-lang {_version('warp-lang') or 'not installed'}",
         "backends that run here: "
         + ", ".join(
             ["cpu (MuJoCo C, every core)", f"mjx ({'GPU' if gpu else 'CPU: slow, for tests'})"]
@@ -74,7 +75,8 @@ def lines() -> list[str]:
         ),
         f"--backend auto picks {why_auto(gpu, warp, False)}",
         f"--backend auto --deterministic picks {why_auto(gpu, warp, True)}",
-        f"XLA deterministic GPU ops: {'on' if _env.deterministic() else 'off'} (XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r})",
+        f"XLA deterministic GPU ops: {'on' if _env.deterministic() else 'off'} "
+        f"(XLA_FLAGS={os.environ.get('XLA_FLAGS', '')!r})",
         f"JAX compilation cache: {cache_folder()} ({_size(cache_folder())}; MTRAN_CACHE=0 turns it off)",
         f"Warp kernel cache: {warp_cache()} ({_size(warp_cache())})" if warp else "Warp kernel cache: no warp-lang",
         f"host: {os.cpu_count()} cores, {mem / 2**30:.1f} GiB memory" if mem else f"host: {os.cpu_count()} cores",

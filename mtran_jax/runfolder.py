@@ -168,7 +168,9 @@ def prepare(out: Path, force: bool) -> None:
                     "to replace it"
                 )
             if why := _foreign(out):
-                raise MtranError(f"--force {out}: {why}; nothing was removed: remove it yourself or choose another --out")
+                raise MtranError(
+                    f"--force {out}: {why}; nothing was removed: remove it yourself or choose another --out"
+                )
             for p in _owned(out):
                 shutil.rmtree(p) if p.is_dir() else p.unlink()
         elif (out / "config.json").exists():

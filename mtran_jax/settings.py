@@ -380,7 +380,8 @@ def check_seeds(seeds: Any, where: str = "seeds") -> list[int]:
 
 def population(tree: Settings, optimizer: str) -> tuple[str, int]:
     """(the setting, its value): the population of ``optimizer`` (each optimizer has its own)."""
-    key = {"es": "es.population"}.get(optimizer, "evosax.population" if optimizer.startswith(EVOSAX) else "ga.population")
+    key = "evosax.population" if optimizer.startswith(EVOSAX) else "ga.population"
+    key = "es.population" if optimizer == "es" else key
     return key, tree[key.split(".")[0]]["population"]
 
 

@@ -64,7 +64,8 @@ def algorithm(name: str):
     if name not in known:
         close = difflib.get_close_matches(name, known, 1, 0.6)
         hint = f"did you mean {PREFIX}{close[0]}? " if close else ""
-        raise MtranError(f"--optimizer {PREFIX}{name}: not an evosax strategy ({hint}known: {', '.join(sorted(known))})")
+        known_list = ", ".join(sorted(known))
+        raise MtranError(f"--optimizer {PREFIX}{name}: not an evosax strategy ({hint}known: {known_list})")
     return known[name], name in A.population_based_algorithms
 
 

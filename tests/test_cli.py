@@ -68,8 +68,10 @@ BAD = [
     (["bench", "--no-mjx", "--cpu-pops"], "nothing to do"),
     (["compare", "/nonexistent", "--out", "/proc/c"], "/nonexistent: not a run folder"),
     (["evolve", "two_module", "--num-processes", "2", "--process-id", "0"], "give --coordinator too"),
-    (["evolve", "two_module", "--generations", "3", "--quiet", "--generations", "1"],
-     "argument --generations: given twice (--generations 3 and --generations 1)"),  # the later would win
+    (
+        ["evolve", "two_module", "--generations", "3", "--quiet", "--generations", "1"],
+        "argument --generations: given twice (--generations 3 and --generations 1)",
+    ),  # the later would win
     (["simulate", "two_module", "--out", "/tmp/s", "--no-video", "--no-video"], "argument --no-video: given twice"),
     (["evolve", "two_module", "--out", ""], "argument --out: an empty name"),  # it fell back to runs/two_module
     (["evolve", "two_module", "--set", "cpg.k=1e308"], "setting cpg.k: 1e+308 is out of range (|value| <= 1e+12)"),

@@ -300,7 +300,8 @@ def test_a_full_disk_is_one_line_and_the_last_checkpoint_resumes(tmp_path, monke
         return real(self, text, *args, **kwargs)
 
     monkeypatch.setattr(Path, "write_text", full_disk)
-    with pytest.raises(MtranError, match=r"metrics.jsonl: cannot write \(No space left on device\): stopped at gen.*the last complete checkpoint is generation"):
+    said = r"metrics.jsonl: cannot write \(No space left on device\): stopped at gen.*the last complete checkpoint is"
+    with pytest.raises(MtranError, match=said):
         runner.evolve("two_module", tmp_path / "r", cfg, backend="cpu", outputs=False)
     monkeypatch.undo()
     assert len((tmp_path / "r" / "metrics.jsonl").read_text().splitlines()) == 2  # whole, not half-written
@@ -333,7 +334,8 @@ def test_a_full_disk_says_which_checkpoint_a_resume_uses_and_the_resume_continue
     import subprocess
 
     cfg = settings.override(
-        settings.defaults(), {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 40, "ga.stop_tolerance": 0.0}
+        settings.defaults(),
+        {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 40, "ga.stop_tolerance": 0.0},
     )
     full = runner.evolve("two_module", tmp_path / "full", cfg, backend="cpu", outputs=False)
     out = small_disk / "r"
@@ -365,6 +367,7 @@ def test_a_full_disk_while_the_report_is_written_is_one_line_naming_the_file(tmp
     monkeypatch.setattr(analysis, "plot_fitness", full)
     cfg = settings.override(settings.defaults(), TINY)
     out = tmp_path / "r"
-    with pytest.raises(MtranError, match=re.escape(f"{out / 'fitness.png'}: cannot write the report (No space left on ")):
+    said = f"{out / 'fitness.png'}: cannot write the report (No space left on "
+    with pytest.raises(MtranError, match=re.escape(said)):
         runner.evolve("two_module", out, cfg, backend="cpu", video=False)
     assert (out / "checkpoints" / "1").is_dir() and not (out / runfolder.LOCK).exists()

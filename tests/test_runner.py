@@ -341,13 +341,12 @@ def _events(folder):
 def test_log_tensorboard_writes_each_seeds_curves_that_a_reader_parses_back(tmp_path):
     import math
 
-    from mtran_jax import runfolder
-
-    from mtran_jax import live, runner
+    from mtran_jax import live, runfolder, runner
 
     tiny = {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 3, "ga.stop_tolerance": 0.0}
     cfg = settings.override(settings.defaults(), tiny)
-    res = runner.evolve("two_module", tmp_path / "r", cfg, seeds=[4, 7], backend="cpu", outputs=False, live=("tensorboard",))
+    kw = {"seeds": [4, 7], "backend": "cpu", "outputs": False, "live": ("tensorboard",)}
+    res = runner.evolve("two_module", tmp_path / "r", cfg, **kw)
     for r, seed in enumerate([4, 7]):
         ev = _events(tmp_path / "r" / f"seed_{seed}" / "tensorboard")
         rows = runfolder.read_history(tmp_path / "r" / f"seed_{seed}" / "metrics.jsonl")
@@ -413,4 +412,5 @@ def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_a
     assert [x["robust_median"] for x in rows] == [b["robustness"]["median"] for b in res.best]
     off = runner.evolve("two_module", tmp_path / "o", tiny(**{"ga.generations": 1, "robustness.worlds": 0,
                         "robustness.chaos": 0}), backend="cpu", video=False)  # fmt: skip
-    assert "robustness" not in off.best[0] and json.loads((tmp_path / "o" / "best.json").read_text())["robustness"] is None
+    assert "robustness" not in off.best[0]
+    assert json.loads((tmp_path / "o" / "best.json").read_text())["robustness"] is None
