@@ -49,9 +49,10 @@ def main(argv=None) -> list[dict]:
         cells += [f"{r['q90']:.1f}", _pct(r["share"]), str(r["failed"]), _pct(r["chaos"]["spread"])]
         print(f"| {' | '.join(cells)} |", flush=True)
         if args.write:
+            text = output_file(path).read_text()
             doc = read_json(path)
             doc["robustness"] = {k: v for k, v in r.items() if k not in ("gait", "configuration", "recorded_fitness")}
-            output_file(path).write_text(json_text(doc))
+            output_file(path).write_text(json_text(doc, indent=1 if "\n" in text.strip() else None))  # its own layout
     if args.out:
         output_file(args.out).write_text(json_text({"rows": rows}, indent=1))
     return rows
