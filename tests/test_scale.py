@@ -78,6 +78,8 @@ def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
     )
     metrics, t0 = two_hosts / "metrics.jsonl", time.time()
     while (not metrics.exists() or len(metrics.read_text().splitlines()) < 2) and time.time() - t0 < 900:
+        if any(q.poll() is not None for q in procs):  # one ended early: its error, not a wait of 15 minutes
+            raise AssertionError([q.communicate()[1][-800:] for q in procs])
         time.sleep(0.2)
     procs[1].send_signal(signal.SIGTERM)
     errs = [q.communicate(timeout=900)[1] for q in procs]
