@@ -133,11 +133,13 @@ def _frozen(config_data: dict, cfg, seeds, backend, optimizer) -> dict:
     }
 
 
-def identity(frozen: dict, legacy: bool = False) -> str:
+def identity(frozen: dict, legacy: bool = False, empty: bool = False) -> str:
     """A run's identity: a hash of what it was made with (structure, settings but those a resume may
     change, seeds, backend, optimizer); its checkpoints carry it and no other run adopts them. Settings
-    at their default value are left out, so a version that adds a setting keeps every run's identity;
-    ``legacy``: the hash of every setting, which runs made before that rule carry."""
+    at their default value are left out, and so are namespaces left empty, so a version that adds a
+    setting or a namespace keeps every run's identity. Runs of earlier versions carry older hashes,
+    accepted on resume: ``empty``, the empty namespaces of their config.json kept; ``legacy``, the hash
+    of every setting."""
     import hashlib
 
     base = S.defaults()
@@ -149,6 +151,7 @@ def identity(frozen: dict, legacy: bool = False) -> str:
         }
         for ns, d in frozen["settings"].items()
     }
+    settings = settings if legacy or empty else {ns: d for ns, d in settings.items() if d}
     doc = {k: frozen.get(k) for k in ("configuration", "seeds", "backend", "optimizer")} | {"settings": settings}
     return hashlib.sha256(json.dumps(doc, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -258,7 +261,7 @@ def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, 
 def _restore(setup: Setup, ckpt, run_id: str, loop: Loop, log) -> Loop:
     """The newest readable checkpoint of the run into ``loop`` (damaged ones skipped, said so)."""
     gen, restored, meta, warnings = ckpt.restore(loop.state)
-    ours = {run_id, identity(setup.saved, legacy=True)}  # the hash of every setting: runs of older versions
+    ours = {run_id, identity(setup.saved, empty=True), identity(setup.saved, legacy=True)}  # earlier versions
     if meta.get("identity", run_id) not in ours:  # runs before identities were kept have none
         raise MtranError(
             f"--resume {setup.out}: its checkpoints belong to another run, or config.json was edited since "

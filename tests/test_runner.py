@@ -414,3 +414,20 @@ def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_a
                         "robustness.chaos": 0}), backend="cpu", video=False)  # fmt: skip
     assert "robustness" not in off.best[0]
     assert json.loads((tmp_path / "o" / "best.json").read_text())["robustness"] is None
+
+
+def test_a_run_of_a_version_without_a_namespace_resumes(tmp_path):
+    """A version that adds a namespace (evosax, robustness) keeps every earlier run's identity: its
+    config.json lacks the namespace, its checkpoints resume."""
+    from mtran_jax import runner
+
+    out = tmp_path / "r"
+    full = evolve("two_module", tmp_path / "full", tiny(**{"ga.generations": 3}), backend="cpu", outputs=False)
+    evolve("two_module", out, tiny(**{"ga.generations": 2}), backend="cpu", outputs=False)
+    doc = json.loads((out / "config.json").read_text())
+    for ns in ("evosax", "robustness"):
+        del doc["settings"][ns]
+    (out / "config.json").write_text(json.dumps(doc))
+    assert runner.identity(doc) == runner.identity(doc | {"settings": settings.load(saved=doc["settings"])})
+    resumed = evolve(resume=out, generations=3, outputs=False)
+    assert strip(resumed.history) == strip(full.history)
