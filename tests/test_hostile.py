@@ -394,3 +394,16 @@ def test_a_json_file_with_a_key_twice_is_refused_and_a_byte_order_mark_is_not(tm
     path.write_text(text)  # the second posture would win without a word
     with pytest.raises(MtranError, match=re.escape(f"{path}: key 'posture' given twice in one object")):
         morphology.load(str(path))
+
+
+def test_every_number_setting_has_a_range_and_a_magnitude_bound():
+    """None left out: cpg.k=1e308 ran, every individual failed, numpy's overflow warning leaked."""
+    d = settings.defaults()
+    numbers = [
+        f"{ns}.{k}" for ns in d for k, v in d[ns].items() if isinstance(v, int | float) and not isinstance(v, bool)
+    ]
+    assert sorted(set(numbers) - set(settings.RANGES)) == []
+    for key in numbers:
+        if isinstance(settings.defaults()[key.split(".")[0]][key.split(".")[1]], float):
+            with pytest.raises(MtranError, match=re.escape(f"setting {key}: 1e+308 is out of range")):
+                settings.override(settings.defaults(), {key: 1e308})
