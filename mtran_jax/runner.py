@@ -177,7 +177,7 @@ def _releasing(fn):
     @functools.wraps(fn)
     def run(*args, signals=None, **kwargs):
         held: list = []
-        sig = signals or callbacks.Signals(kwargs.get("log"))
+        sig = signals or callbacks.Signals(kwargs.get("log"), hard=False)  # the process is the caller's
 
         def release():
             for lock in held:

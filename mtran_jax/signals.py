@@ -21,11 +21,14 @@ class Signals:
     A thread reads the signals from Python's wake-up file descriptor, which the C handler writes the
     moment a signal arrives, so the first is acknowledged (``say``) and the second honoured within a
     fraction of a second even while the main thread is inside a long compilation or simulation.
+    ``hard=False`` (a run started from Python: the process is the caller's) makes a second SIGINT a
+    KeyboardInterrupt in the main thread instead, at its next Python instruction.
     Installed by its maker (in the main thread; elsewhere it does nothing), restored by ``restore``."""
 
-    def __init__(self, say: Callable[[str], None] | None = None):
-        self.got, self.old, self.on_abort, self.say = None, {}, [], say
-        self._fds, self._old_fd = None, None
+    def __init__(self, say: Callable[[str], None] | None = None, hard: bool = True):
+        self.got, self.old, self.on_abort, self.say, self.hard = None, {}, [], say, hard
+        self._fds, self._old_fd, self._seen, self._handled = None, None, 0, 0
+        self._lock, self._said = threading.Lock(), False
         if threading.current_thread() is not threading.main_thread():
             return
         for sig in STOPS:
@@ -35,23 +38,33 @@ class Signals:
         self._fds, self._old_fd = (r, w), signal.set_wakeup_fd(w, warn_on_full_buffer=False)
         threading.Thread(target=self._watch, args=(r,), daemon=True, name="mtran-signals").start()
 
-    def _handle(self, sig, frame):  # Python's handler, run by the main thread: the watcher decides
+    def _handle(self, sig, frame):  # Python's handler, run by the main thread: the watcher acknowledges
+        self._handled += 1
+        if not self.hard and self._handled > 1 and sig == signal.SIGINT:
+            raise KeyboardInterrupt
         self.got = self.got or sig
 
     def _watch(self, r: int) -> None:
-        seen = 0
         while chunk := _read(r):
             for sig in chunk:
                 if sig not in STOPS:
                     continue
-                seen += 1
+                self._seen += 1
                 self.got = self.got or sig
-                if seen == 1 and self.say:
-                    self.say(f"{signal.Signals(sig).name}: stopping at the next generation boundary, with a "
-                             "checkpoint (again: stop at once)")  # fmt: skip
-                elif seen > 1:
+                if self._seen == 1:
+                    self._acknowledge()
+                elif self.hard:
                     self._abort()
         os.close(r)
+
+    def _acknowledge(self) -> None:
+        """Says the first signal once: from the watcher the moment it arrives, or from the main thread
+        where the loop reads the flag first (so the line always comes before the run's last lines)."""
+        with self._lock:
+            if self.got is not None and not self._said and self.say:
+                self._said = True
+                self.say(f"{signal.Signals(self.got).name}: stopping at the next generation boundary, with a "
+                         "checkpoint (during start-up: at once); again: stop at once")  # fmt: skip
 
     def _abort(self) -> None:
         for f in self.on_abort:
@@ -71,6 +84,7 @@ class Signals:
         """At a generation boundary: stop on a signal this or (several processes) any process got."""
         from . import distributed  # loaded with JAX by then (this module loads before JAX)
 
+        self._acknowledge()
         got = distributed.agreed_signal(self.got, loop.generation)
         return None if got is None else f"signal {got}"
 

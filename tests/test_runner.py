@@ -431,3 +431,23 @@ def test_a_run_of_a_version_without_a_namespace_resumes(tmp_path):
     assert runner.identity(doc) == runner.identity(doc | {"settings": settings.load(saved=doc["settings"])})
     resumed = evolve(resume=out, generations=3, outputs=False)
     assert strip(resumed.history) == strip(full.history)
+
+
+def test_a_run_started_from_python_takes_a_second_ctrl_c_as_a_keyboard_interrupt(tmp_path):
+    """The process is the caller's: evolve's own handler never ends it (the command's does, at once)."""
+    import threading
+
+    from mtran_jax import signals
+
+    sig = signals.Signals(hard=False)
+    raised = []
+    try:
+        try:  # the first only sets the flag; the second raises in the main thread
+            for _ in range(2):
+                threading.Timer(0.0, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+                time.sleep(2)
+        except KeyboardInterrupt:
+            raised.append(sig._handled)
+        assert raised == [2] and sig.got == signal.SIGINT
+    finally:
+        sig.restore()
