@@ -362,21 +362,18 @@ def evolve(
     earlier (the CLI, before JAX loads). ``live``: live curves beside metrics.jsonl (``"tensorboard"``,
     ``live.TensorBoard``). ``held``: the decorator's lock of the run folder, always released."""
     started, log = time.time(), log or (lambda s: None)
-    callbacks.TimeLimit.check(time_limit)
-    _check_live(live, out if resume is None else resume)
+    _check_options(time_limit, live, out if resume is None else resume)
     if resume is not None:
         setup = _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, held)
     else:
         setup = _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, held)
     cfg, seeds = setup.cfg, setup.seeds
     morph = morphology.parse(setup.config_data, _source(setup.config_data, config))
-    b = setup.backend
-    log(f"mtran evolve: {morph.name}, backend {b} ({_where(b)}), {_optimizer_text(setup)}, output {setup.out}")
+    log(f"mtran evolve: {morph.name}, backend {setup.backend} ({_where(setup.backend)}), {_optimizer_text(setup)}, "
+        f"output {setup.out}")  # fmt: skip
     signals.check()
     sim, opt, step = _build(setup, morph)
-    loop = Loop(
-        distributed.replicate(init_state(opt, seeds, morph.num)), [[] for _ in seeds], ["generations"] * len(seeds)
-    )
+    loop = _first_loop(opt, seeds, morph.num)
     cbs, trained = [], False
     try:
         if setup.out is not None:
@@ -420,8 +417,15 @@ def _watchers(setup: Setup, sim, loop: Loop, progress: bool, limit: tuple, live,
     return cbs + ([live_curves.TensorBoard(setup.out, setup.seeds, loop.generation)] if live else [])
 
 
-def _check_live(live, out) -> None:
-    """Live loggers known, installed and given a run folder, before anything starts."""
+def _first_loop(opt, seeds: list[int], num: int) -> Loop:
+    """The loop before its first generation: every run from its seed, no history yet."""
+    return Loop(distributed.replicate(init_state(opt, seeds, num)), [[] for _ in seeds], ["generations"] * len(seeds))
+
+
+def _check_options(time_limit, live, out) -> None:
+    """A time limit that is a positive number of seconds; live loggers known, installed and given a run
+    folder: before anything starts."""
+    callbacks.TimeLimit.check(time_limit)
     for name in live:
         if name not in live_curves.LOGGERS:
             raise MtranError(f"--log {name}: not one of {', '.join(live_curves.LOGGERS)}")

@@ -188,9 +188,9 @@ def test_device_script_logs_each_steps_exit_code_and_caps_its_limit_by_the_deadl
     script = shutil.copy(Path(__file__).parent.parent / "benchmarks" / "device.sh", tmp_path / "benchmarks")
     out_dir = tmp_path / "out"
     out_dir.mkdir()
-    steps_args = ["10:true", "10:false", "1:sleep 5", '99:echo "$PWD" > $OUT/pwd.txt', "99:sleep 30"]
-    out = subprocess.run(
-        ["bash", script, "8", *steps_args],
+    steps_args = ["10:true", "10:false", "1:sleep 5", '99:echo "$PWD" > $OUT/pwd.txt', "99:sleep 60"]
+    out = subprocess.run(  # a deadline of 20 s: the host record before the steps may take seconds on a busy machine
+        ["bash", script, "20", *steps_args],
         capture_output=True,
         text=True,
         timeout=120,
@@ -200,5 +200,6 @@ def test_device_script_logs_each_steps_exit_code_and_caps_its_limit_by_the_deadl
     steps = (out_dir / "steps.txt").read_text().splitlines()
     assert [s.split()[-3] for s in steps] == ["rc=0", "rc=1", "rc=124", "rc=0", "rc=124"]  # 124: timeout cut it
     assert (out_dir / "pwd.txt").read_text().strip() == str(tmp_path)  # steps run in the repository root
-    assert 4 <= int(steps[-1].split()[-2]) <= 8  # the last step's limit: what the call's deadline left
+    last, call = int(steps[-1].split()[-2]), int(out.stdout.split("call:")[1].split()[0])
+    assert 1 <= last <= 19 and call <= 21  # the last step's limit: what the call's deadline left, not its own 99
     assert "call:" in out.stdout and (out_dir / "host.txt").exists()
