@@ -135,7 +135,7 @@ def _height(children: dict[int, list], root: int) -> int:
     return max(_depths(children, root).values())
 
 
-MAX_DEPTH = 490  # bodies in one chain from the root: tinyxml2 nests at most 500 elements, a margin kept for the MJCF around them
+MAX_DEPTH = 490  # bodies in one chain from the root: tinyxml2 nests at most 500 elements (a margin for the MJCF)
 
 
 def tree_root(morph: Morphology, where: str = "first") -> int:
