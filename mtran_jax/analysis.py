@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .fitness import WORST
+
 
 def frequency(signal: np.ndarray, dt: float) -> float:
     """Dominant frequency (Hz) of a 1-D signal: mean period between upward mean crossings."""
@@ -75,7 +77,7 @@ def plot_fitness(
         line = ax.plot(g, [r["best"] for r in h], label=f"{lab} best")[0]
         ax.plot(g, [r["mean"] for r in h], "--", color=line.get_color(), alpha=0.6, label=f"{lab} mean")
         rec = (robust or [None] * len(histories))[i]
-        if rec and rec.get("worlds") and g and rec["median"] > -1e5:  # not where most worlds failed (-1e6)
+        if rec and rec.get("worlds") and g and rec["median"] > WORST:  # not where most worlds failed
             lo, hi = rec["median"] - rec["q10"], rec["q90"] - rec["median"]
             ax.errorbar([g[-1] + 0.5], [rec["median"]], yerr=[[max(lo, 0)], [max(hi, 0)]], fmt="D", ms=4,
                         color=line.get_color(), capsize=3, label=f"{lab} fresh worlds (median, q10-q90)")  # fmt: skip

@@ -6,8 +6,8 @@ own backend beside the gait in its nominal world.
 
 The worlds come from ``PRNGKey(KEY)`` folded with the run's seed, a stream no run draws from (a run's
 optimizer and its replica worlds start from ``PRNGKey(seed)``). The chaos scale's default, 1e-6, is
-the smallest relative change the float32 CPG state resolves at every magnitude (1e-9 is below its
-rounding, and changes nothing).
+a change of a few float32 steps of the CPG state at any magnitude (float32 resolves about 1.2e-7;
+1e-9 is below its rounding, and changes nothing).
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import worlds
+from .fitness import WORST
 from .genome import Genome
 from .settings import typed
 
@@ -53,7 +54,7 @@ def record(fitness: np.ndarray, m: int, c: int, scale: float, backend: str, seco
     if m:
         median = float(np.median(w))
         doc |= {"median": median, "q10": float(np.quantile(w, 0.1)), "q90": float(np.quantile(w, 0.9))}
-        doc |= {"share": median / nominal if nominal > 0 else None, "failed": int(np.sum(w <= -1e5))}
+        doc |= {"share": median / nominal if nominal > 0 else None, "failed": int(np.sum(w <= WORST))}
     if c:
         spread = float(chaos.max() - chaos.min()) if c > 1 else 0.0
         doc["chaos"] = {"draws": c, "scale": scale, "min": float(chaos.min()), "max": float(chaos.max())}
