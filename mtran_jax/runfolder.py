@@ -15,7 +15,7 @@ from .errors import MtranError, WriteError, decode_json, read_bytes, read_json
 
 RUN_FILES = ("config.json", "metrics.jsonl", "best.json", "fitness.png", "gait.png", "playback.csv")
 RUN_FILES += ("best_gait.mp4", "best_gait.gif")
-RUN_DIRS = ("checkpoints", "damaged_checkpoints")
+RUN_DIRS = ("checkpoints", "damaged_checkpoints", "tensorboard")  # tensorboard: --log tensorboard
 LOCK = ".mtran.lock"
 _CONFIG_KEYS = {"configuration", "settings", "seeds", "backend", "optimizer"}
 

@@ -355,6 +355,10 @@ def test_log_tensorboard_writes_each_seeds_curves_that_a_reader_parses_back(tmp_
             tag = live.TAGS[key]
             want = {row["generation"]: row[key] for row in rows if math.isfinite(row[key])}
             assert ev[tag] == pytest.approx(want, rel=1e-6), tag  # float32 in the events
+    for f in live.folders(tmp_path / "r", [4, 7]):
+        (f / "events.out.tfevents.0.earlier").write_bytes(b"")  # as an earlier run's
+    runner.evolve("two_module", tmp_path / "r", cfg, **kw, force=True)  # --force replaces the curves too
+    assert not list((tmp_path / "r").glob("seed_*/tensorboard/*.earlier"))
     with pytest.raises(MtranError, match="--log tensorboard: writes beside metrics.jsonl"):
         runner.evolve("two_module", None, cfg, backend="cpu", live=("tensorboard",))
 
