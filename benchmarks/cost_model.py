@@ -17,9 +17,11 @@ from pathlib import Path
 import jax
 
 import mtran_jax  # noqa: F401
-from mtran_jax import bench, episode, genome, mjcf, morphology, settings
-from mtran_jax.cli import Parser, at_least, script
+from mtran_jax import settings
+from mtran_jax.cli import Parser, at_least, bench, script
 from mtran_jax.errors import MtranError, json_text, read_json
+from mtran_jax.model import episode, genome
+from mtran_jax.robot import mjcf, morphology
 
 
 def chain(n: int) -> morphology.Morphology:

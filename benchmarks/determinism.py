@@ -17,10 +17,12 @@ import jax
 import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import backends, genome, settings
-from mtran_jax.bench import host_info, setup
+from mtran_jax import settings
 from mtran_jax.cli import Parser, at_least, output_file, script
+from mtran_jax.cli.bench import host_info, setup
 from mtran_jax.errors import json_text
+from mtran_jax.model import genome
+from mtran_jax.sim import backend
 
 
 def main(argv=None) -> dict:
@@ -34,7 +36,7 @@ def main(argv=None) -> dict:
     cfg = settings.override(settings.defaults(), [f"episode.seconds={args.seconds}"])
     morph, mjm, ep = setup(args.config, cfg)
     pop = genome.population(jax.random.key(args.population), args.population, morph.num, cfg)
-    evaluate = backends.make(args.backend, mjm, ep).evaluate
+    evaluate = backend.make(args.backend, mjm, ep).evaluate
     first = np.asarray(jax.block_until_ready(evaluate(pop)).fitness)
     t0 = time.perf_counter()
     second = np.asarray(jax.block_until_ready(evaluate(pop)).fitness)

@@ -25,10 +25,14 @@ import jax.numpy as jnp
 import numpy as np
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import loop, optimizers, rollout, runner, settings, worlds
-from mtran_jax.bench import host_info, run_settings, setup
+from mtran_jax import backends, settings
 from mtran_jax.cli import Parser, at_least, output_file, script
+from mtran_jax.cli.bench import host_info, run_settings, setup
 from mtran_jax.errors import json_text
+from mtran_jax.optim import optimizers
+from mtran_jax.run import loop, runner
+from mtran_jax.sim import mjx as rollout
+from mtran_jax.sim import worlds
 
 
 def timed(fn, *args, repeats: int) -> dict:
@@ -113,7 +117,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
     out = output_file(args.out)
-    backend = runner.pick_backend(args.backend)
+    backend = backends.pick(args.backend)
     cfg = run_settings(args.population, args.repeats + 1, args.seconds)
     cfg = settings.override(cfg, ["robustness.worlds=0", *args.set])  # the loop's part: no robustness batch
     morph, mjm, ep = setup(args.config, cfg)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from mtran_jax.cli import Parser, script
 from mtran_jax.errors import MtranError, json_text
-from mtran_jax.runfolder import read_history
+from mtran_jax.run.folder import read_history
 
 
 def rows(folder: str) -> list[dict]:

@@ -10,10 +10,11 @@ the batch size on ``mjx``).
 from __future__ import annotations
 
 import mtran_jax  # noqa: F401  (process defaults first)
-from mtran_jax import backends, evolve, runner
-from mtran_jax.bench import run_settings
+from mtran_jax import backends, evolve
 from mtran_jax.cli import Parser, output_file, script
+from mtran_jax.cli.bench import run_settings
 from mtran_jax.errors import json_text
+from mtran_jax.run import runner
 
 FIELDS = ("best", "mean", "length", "width", "loss", "frequency")
 

@@ -18,8 +18,8 @@ import jax
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import backends, fidelity, settings
-from mtran_jax.cli import Parser, at_least, script
+from mtran_jax import backends, settings
+from mtran_jax.cli import Parser, at_least, fidelity, script
 from mtran_jax.errors import json_text
 
 

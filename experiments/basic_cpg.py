@@ -15,10 +15,15 @@ from pathlib import Path
 import jax.numpy as jnp
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, identify, mjcf, morphology, runner, settings, simulate
+from mtran_jax import settings
+from mtran_jax.analysis import identify
 from mtran_jax.cli import Parser, script, seed
 from mtran_jax.errors import json_text
-from mtran_jax.genome import Genome
+from mtran_jax.model import episode, gait
+from mtran_jax.model.genome import Genome
+from mtran_jax.robot import mjcf, morphology
+from mtran_jax.run import runner
+from mtran_jax.sim import simulate
 
 PAPER = identify.PAPER
 
@@ -43,7 +48,7 @@ def run(seconds: float, seed: int, set_=()):
                 "paper_frequency_hz": PAPER[label][0],
                 "phase_rad": phases,
                 "paper_phase_rad": PAPER[label][1],
-                "speed_cm_s": analysis.speed_cm_s(traj.com, ep.seconds),
+                "speed_cm_s": gait.speed_cm_s(traj.com, ep.seconds),
             }
         )
         trajs[label] = (traj, used)

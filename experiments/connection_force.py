@@ -13,9 +13,13 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
-from mtran_jax.cli import Parser, script, settings_help
+from mtran_jax import settings
+from mtran_jax.cli import Parser, fidelity, script, settings_help
 from mtran_jax.errors import json_text
+from mtran_jax.model import episode, gait
+from mtran_jax.robot import mjcf
+from mtran_jax.run import runner
+from mtran_jax.sim import simulate
 
 MAGNET_N = 83.0  # Table III connecting force
 
@@ -51,7 +55,7 @@ def main(argv=None):
                     "max_connection_force_N": float(f.max()),
                     "p99_connection_force_N": float(np.percentile(f, 99)),
                     "over_83N_fraction": float(np.mean(f > MAGNET_N)),
-                    "speed_cm_s": analysis.speed_cm_s(tr.com, ep.seconds),
+                    "speed_cm_s": gait.speed_cm_s(tr.com, ep.seconds),
                     "climb_m": float(tr.com[-1, 2] - tr.com[0, 2]),  # up (+) or down the slope
                 }
             )

@@ -22,9 +22,11 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import backends, evolve, morphology, runner, settings
+from mtran_jax import backends, evolve, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
 from mtran_jax.errors import json_text
+from mtran_jax.robot import morphology
+from mtran_jax.run import runner
 
 PAPER = {"frequency_hz": 1.21, "speed_cm_s": 6.7}
 
@@ -84,7 +86,7 @@ def main(argv=None):
         path.write_text(json_text(morphology.read(data) if isinstance(data, str) else data, indent=1))
         morph = morphology.load(str(path))
         r = runner.finished(
-            evolve(str(path), args.out / name, cfg, seeds=seeds, backend=runner.pick_backend(args.backend), force=True)
+            evolve(str(path), args.out / name, cfg, seeds=seeds, backend=backends.pick(args.backend), force=True)
         )
         bests = [max(h, key=lambda x: x["best"]) for h in r.history]
         i = int(np.argmax([b["best"] for b in bests]))

@@ -15,9 +15,11 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import identify, runner, settings
+from mtran_jax import settings
+from mtran_jax.analysis import identify
 from mtran_jax.cli import Parser, at_least, script, seed
 from mtran_jax.errors import json_text
+from mtran_jax.run import runner
 
 
 def sweeps(fit: identify.Fit, base, points: int = 7) -> dict:

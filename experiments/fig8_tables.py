@@ -22,9 +22,11 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import backends, evolve, genome, runner, settings
+from mtran_jax import backends, evolve, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
 from mtran_jax.errors import MtranError, json_text
+from mtran_jax.model import genome
+from mtran_jax.run import runner
 
 CONFIGS = {  # preset: (paper label, Table II Hz, Table IV simulation cm/s)
     "four_legged": ("(a)", 1.15, 23.0),
@@ -84,7 +86,7 @@ def main(argv=None):
     results, rows = {}, []
     if args.backend == "cpu":
         runner.cpu_only()
-    backend = runner.pick_backend(args.backend)
+    backend = backends.pick(args.backend)
     for name in args.configs:
         folder = args.out / name
         left = None if args.time_limit is None else args.time_limit - (time.time() - started)

@@ -20,10 +20,14 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, fidelity, morphology, runner, settings, simulate
-from mtran_jax.cli import Parser, script
+from mtran_jax import settings
+from mtran_jax.analysis.playback import compare, setup
+from mtran_jax.cli import Parser, fidelity, script
 from mtran_jax.errors import MtranError, json_text
-from mtran_jax.playback import compare, setup
+from mtran_jax.model import gait as analysis
+from mtran_jax.robot import morphology
+from mtran_jax.run import runner
+from mtran_jax.sim import simulate
 
 
 def plots(out: Path, morph, traj, dt, pert, base):

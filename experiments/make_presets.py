@@ -12,8 +12,8 @@ from pathlib import Path
 
 import mujoco
 
-from mtran_jax import mjcf, morphology
 from mtran_jax.cli import Parser, script
+from mtran_jax.robot import mjcf, morphology
 
 OUT = Path(__file__).resolve().parents[1] / "mtran_jax" / "presets"
 

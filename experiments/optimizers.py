@@ -15,9 +15,12 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import backends, es, evolve, runfolder, runner, settings
+from mtran_jax import backends, evolve, settings
 from mtran_jax.cli import Parser, output_file, parse_seeds, script
 from mtran_jax.errors import json_text
+from mtran_jax.optim import es
+from mtran_jax.run import folder as runfolder
+from mtran_jax.run import runner
 
 
 def evaluations(optimizer: str, population: int) -> int:

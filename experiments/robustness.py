@@ -1,5 +1,5 @@
 """How robust evolved gaits are: each best.json judged in fresh perturbed worlds and by the chaos
-probe (``mtran_jax/robustness.py``) on MuJoCo C, under the settings of its own run; a table of the
+probe (``mtran_jax/analysis/robustness.py``) on MuJoCo C, under the settings of its own run; a table of the
 records and, with ``--write``, each record stored in its best.json (as a run's report stores it).
 
   python experiments/robustness.py mtran_jax/gaits/*_best.json --out docs/results/robustness_gaits.json [--write]
@@ -11,10 +11,14 @@ import jax
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import episode, genome, mjcf, morphology, robustness, runner, settings
+from mtran_jax import settings
+from mtran_jax.analysis import robustness
 from mtran_jax.cli import Parser, output_file, script
-from mtran_jax.cpu_backend import CpuBackend
 from mtran_jax.errors import json_text, read_json
+from mtran_jax.model import episode, genome
+from mtran_jax.robot import mjcf, morphology
+from mtran_jax.run import runner
+from mtran_jax.sim.cpu import CpuBackend
 
 
 def judge(path: str) -> dict:

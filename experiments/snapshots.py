@@ -17,9 +17,13 @@ from pathlib import Path
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import analysis, episode, fidelity, mjcf, runner, settings, simulate
-from mtran_jax.cli import Parser, at_least, script
+from mtran_jax import settings
+from mtran_jax.cli import Parser, at_least, fidelity, script
 from mtran_jax.errors import MtranError, json_text
+from mtran_jax.model import episode, gait
+from mtran_jax.robot import mjcf
+from mtran_jax.run import runner
+from mtran_jax.sim import simulate
 
 
 def floor_contacts(mjm, qpos: np.ndarray) -> np.ndarray:
@@ -57,13 +61,13 @@ def describe(best: Path, path: str | None, seconds: float, frames: int, out: Pat
     picks = start + np.linspace(0, cycle, frames, endpoint=False).astype(int)
     contacts = floor_contacts(mjm, traj.qpos[half])
     lags = [
-        abs(analysis.phase_difference(traj.angles[half, i], traj.angles[half, i + 1], dt)) for i in range(morph.num - 1)
+        abs(gait.phase_difference(traj.angles[half, i], traj.angles[half, i + 1], dt)) for i in range(morph.num - 1)
     ]
     row = {
         "configuration": morph.name,
         "best": str(best),
         "fitness": float(np.asarray(metrics.fitness)),
-        "speed_cm_s": analysis.speed_cm_s(traj.com, ep.seconds),
+        "speed_cm_s": gait.speed_cm_s(traj.com, ep.seconds),
         "frequency_hz": hz,
         "bodies": mjm.nbody - 1,  # blocks and links
         "mean_bodies_on_floor": float(contacts.mean()),
@@ -74,7 +78,7 @@ def describe(best: Path, path: str | None, seconds: float, frames: int, out: Pat
     try:
         from PIL import Image
 
-        from mtran_jax import render
+        from mtran_jax.analysis import render
 
         imgs = render.frames(mjm, traj.qpos[picks], 240, 180)
         Image.fromarray(np.concatenate(imgs, axis=1)).save(out / f"snapshots_{morph.name}.png")

@@ -15,10 +15,12 @@ from __future__ import annotations
 from pathlib import Path
 
 import mtran_jax  # noqa: F401
-from mtran_jax import fidelity, runner, settings, simulate
-from mtran_jax.cli import Parser, script
+from mtran_jax import settings
+from mtran_jax.analysis.playback import compare, setup, widest_joint
+from mtran_jax.cli import Parser, fidelity, script
 from mtran_jax.errors import json_text
-from mtran_jax.playback import compare, setup, widest_joint
+from mtran_jax.run import runner
+from mtran_jax.sim import simulate
 
 
 def table(name: str, joint: str, rows: list[dict]) -> list[str]:

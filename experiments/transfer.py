@@ -2,7 +2,7 @@
 
 For each configuration and each replica count K (``fitness.replicas``), a batch of seeds evolves
 (K = 1: one unperturbed episode per genome, the paper's rule; K > 1: the K perturbed worlds of
-``mtran_jax.worlds`` per genome, scored by ``--stat``); each seed's best gait is then evaluated on every
+``mtran_jax.sim.worlds`` per genome, scored by ``--stat``); each seed's best gait is then evaluated on every
 backend of ``--eval-backends``, unperturbed and on ``--worlds`` fresh perturbed worlds (a key no run
 drew from). Reported per gait and backend: the unperturbed fitness, the median / q25 / min fitness over
 the fresh worlds and their ratio to the unperturbed fitness on the same backend ("keeps") and on the
@@ -24,9 +24,13 @@ import jax.numpy as jnp
 import numpy as np
 
 import mtran_jax  # noqa: F401
-from mtran_jax import backends, episode, fidelity, genome, mjcf, morphology, runner, settings, worlds
-from mtran_jax.cli import Parser, at_least, parse_seeds, script
+from mtran_jax import backends, settings
+from mtran_jax.cli import Parser, at_least, fidelity, parse_seeds, script
 from mtran_jax.errors import MtranError, json_text
+from mtran_jax.model import episode, genome
+from mtran_jax.robot import mjcf, morphology
+from mtran_jax.run import runner
+from mtran_jax.sim import worlds
 
 FRESH_KEY = 2**31 - 7  # the fresh worlds' key: no run's optimizer key folds into it
 

@@ -14,20 +14,23 @@ from . import _env  # noqa: E402, F401  (sets XLA_FLAGS / MUJOCO_GL before jax a
 from .errors import ConfigurationError, MtranError  # noqa: E402
 
 _LAZY = {
-    "Morphology": "morphology",
-    "load": "morphology",
-    "preset_names": "morphology",
-    "build_model": "mjcf",
-    "build_xml": "mjcf",
-    "Result": "runner",
-    "evolve": "runner",
+    "Morphology": "robot.morphology",
+    "load": "robot.morphology",
+    "preset_names": "robot.morphology",
+    "build_model": "robot.mjcf",
+    "build_xml": "robot.mjcf",
+    "Result": "run.runner",
+    "evolve": "run.runner",
 }
+_MODULES = {"runs": "run.runs"}  # ``from mtran_jax import runs``: ``runs.load(DIR)``
 
-__all__ = ["ConfigurationError", "MtranError", *_LAZY]
+__all__ = ["ConfigurationError", "MtranError", *_LAZY, *_MODULES]
 __version__ = "0.1.0"
 
 
 def __getattr__(name: str):
     if name in _LAZY:
         return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
+    if name in _MODULES:
+        return importlib.import_module(f".{_MODULES[name]}", __name__)
     raise AttributeError(f"module 'mtran_jax' has no attribute {name!r}")

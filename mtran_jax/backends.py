@@ -1,8 +1,4 @@
-"""The physics backends behind one interface, chosen by name.
-
-Every backend object has ``name``, ``traced`` (whether ``evaluate`` may be traced inside
-``jax.jit``), ``evaluate(genomes) -> Metrics`` over any leading batch shape, ``record(genome) ->
-(Metrics, Trajectory)`` and ``close()``. All follow the episode rules of ``episode``.
+"""The physics backends' names and the rule ``auto`` follows (the objects: ``sim.backend``).
 
 | name | physics | where | repeatable |
 |---|---|---|---|
@@ -47,17 +43,3 @@ def pick(name: str, deterministic: bool = False, gpu: bool | None = None) -> str
     if not gpu:
         return "cpu"
     return "mjx" if deterministic or not warp_available() else "warp"
-
-
-def make(name: str, mjm, ep, devices=None, sizes=None):
-    """The backend object ``name`` (cpu, mjx or warp) for a model and its episode. ``devices``: the
-    devices the mjx and warp backends shard the population over (default: all local ones)."""
-    if name == "cpu":
-        from .cpu_backend import CpuBackend
-
-        return CpuBackend(mjm, ep)
-    if name in ("mjx", "warp"):
-        from .rollout import MjxBackend
-
-        return MjxBackend(mjm, ep, devices, impl="jax" if name == "mjx" else "warp", sizes=sizes)
-    raise MtranError(f"backend {name!r}: not one of {', '.join(NAMES)}")

@@ -15,7 +15,9 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
 jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
 jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
-from mtran_jax import episode, mjcf, morphology, settings  # noqa: E402
+from mtran_jax import settings  # noqa: E402
+from mtran_jax.model import episode  # noqa: E402
+from mtran_jax.robot import mjcf, morphology  # noqa: E402
 
 
 def short(seconds=1.0, **more):
@@ -34,10 +36,10 @@ def two_module():
 
 @pytest.fixture(scope="session")
 def mjx_backend(two_module):
-    from mtran_jax import backends
+    from mtran_jax.sim import backend
 
     morph, mjm, ep, cfg = two_module
-    return backends.make("mjx", mjm, ep)
+    return backend.make("mjx", mjm, ep)
 
 
 @pytest.fixture(scope="session")

@@ -6,9 +6,14 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mtran_jax import backends, callbacks, episode, fidelity, genome, mjcf, runner, settings, simulate
+from mtran_jax import backends, settings
+from mtran_jax.cli import fidelity
 from mtran_jax.errors import MtranError
-from mtran_jax.rollout import MjxBackend, Sizes
+from mtran_jax.model import episode, genome
+from mtran_jax.robot import mjcf
+from mtran_jax.run import callbacks, runner
+from mtran_jax.sim import backend, simulate
+from mtran_jax.sim.mjx import MjxBackend, Sizes
 
 GAITS = {
     "four_legged": "mtran_jax/gaits/four_legged.json",
@@ -36,7 +41,7 @@ def test_cpu_backend_and_single_episode_simulation_are_bitwise_the_same(name):
     cfg = settings.load(saved=doc.get("settings"))
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     ep = episode.make_episode(mjm, morph, cfg)
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     batch = cpu.evaluate(g)
     one, traj = cpu.record(jax.tree.map(lambda x: x[0], g))
     cpu.close()
@@ -49,7 +54,7 @@ def test_a_non_finite_controller_idles_the_individual_in_the_simulation_too(two_
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(0), 2, morph.num, cfg)
     bad = pop._replace(init=pop.init.at[1, 0, 0].set(jnp.nan))
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     m = cpu.evaluate(bad)
     cpu.close()
     one, traj = simulate.run(mjm, ep, jax.tree.map(lambda x: x[1], bad))
@@ -65,7 +70,7 @@ def test_a_simulation_mujoco_c_resets_is_a_failure_on_the_cpu_backend_and_in_the
     mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
     ep = episode.make_episode(mjm, morph, cfg)
     pop = genome.population(jax.random.PRNGKey(0), 2, morph.num, cfg)
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     m = cpu.evaluate(pop)
     cpu.close()
     one, _ = simulate.run(mjm, ep, jax.tree.map(lambda x: x[0], pop))
@@ -87,7 +92,7 @@ def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp, mjx_eval
     mjm, ep, pop = tiny_warp
     out = {"mjx": jax.device_get(mjx_evaluate(pop))}  # the program the rollout tests compiled
     for name in ("cpu", "warp"):
-        b = backends.make(name, mjm, ep)
+        b = backend.make(name, mjm, ep)
         out[name] = jax.device_get(b.evaluate(pop))
         b.close()
     assert all(bool(np.all(m.valid)) for m in out.values())

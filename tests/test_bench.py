@@ -118,7 +118,7 @@ def test_same_metrics_ignores_wall_time_and_sees_any_other_difference(tmp_path):
 
 
 def test_the_fidelity_rule_judges_a_chaotic_set_on_validity_alone():
-    from mtran_jax import bench, fidelity
+    from mtran_jax.cli import bench, fidelity
 
     ref = {"fitness": [100.0, 200.0, 300.0], "speed": [0.1, 0.2, 0.3], "valid": [True, True, True]}
     moved = {"fitness": [110.0, 220.0, 330.0], "speed": [0.1, 0.2, 0.3], "valid": [True, True, True]}
@@ -148,7 +148,8 @@ def test_the_fidelity_rule_judges_a_chaotic_set_on_validity_alone():
 
 
 def test_gait_sets_on_one_backend_build_score_as_on_their_own(two_module):
-    from mtran_jax import fidelity, genome
+    from mtran_jax.cli import fidelity
+    from mtran_jax.model import genome
 
     morph, _, _, cfg = two_module
     g = genome.population(jax.random.PRNGKey(3), 3, morph.num, cfg)

@@ -193,7 +193,8 @@ def test_videos_are_mp4_at_640x480_out_of_the_box_and_a_gif_said_in_one_line_wit
 
     import imageio_ffmpeg
 
-    from mtran_jax import mjcf, morphology, render
+    from mtran_jax.analysis import render
+    from mtran_jax.robot import mjcf, morphology
 
     m = mjcf.build_model(morphology.load("two_module"))
     q = mjcf.init_data(m).qpos
@@ -398,7 +399,8 @@ def test_resuming_past_a_damaged_checkpoint_is_quiet(tmp_path):
 
 
 def test_a_script_stops_where_a_signal_stopped_its_run(tmp_path, capsys):
-    from mtran_jax import cli, runner
+    from mtran_jax import cli
+    from mtran_jax.run import runner
 
     stopped = runner.Result(tmp_path, [[{}]], [], ["signal at generation 3"], interrupted_at=3)
     with pytest.raises(SystemExit) as e:  # not a traceback from its empty best, nor a partial table
@@ -422,7 +424,7 @@ def test_simulate_takes_a_run_folder_and_names_a_batch_s_best_seed(tmp_path, cap
             f"is a batch of 2 seeds, one best.json each: give one, e.g. the best, {tmp_path}/seed_1/best.json" in said
         )
     assert cli._read_genome_file(str(tmp_path / "seed_0")) == {"fitness": 1.5}  # a run folder: its best.json
-    from mtran_jax import fidelity
+    from mtran_jax.cli import fidelity
 
     with pytest.raises(cli.MtranError, match="is a batch of 2 seeds"):  # the scripts' --best, the same rule
         fidelity.load_genomes(tmp_path)

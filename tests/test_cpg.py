@@ -3,7 +3,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mtran_jax import analysis, cpg
+from mtran_jax.model import cpg, gait
 
 P = cpg.CPGParams()
 
@@ -95,5 +95,5 @@ def test_without_physics_inhibitory_loop_of_three_oscillates_2pi_over_3_apart():
     out = free_run(W, seed=1)[-600:]
     assert np.ptp(out, axis=0).min() > 0.5
     for i in range(3):
-        ph = analysis.phase_difference(out[:, i], out[:, (i + 1) % 3], 0.015)
+        ph = gait.phase_difference(out[:, i], out[:, (i + 1) % 3], 0.015)
         assert min(abs(ph - 2 * np.pi / 3), abs(ph - 4 * np.pi / 3)) < 0.2

@@ -100,7 +100,10 @@ def test_playback_reproduces_the_recorded_trajectory_on_its_ground():
     """§IV-C: joint angles recorded every 15 ms, replayed by the position servo, same ground."""
     import numpy as np
 
-    from mtran_jax import episode, genome, mjcf, morphology, settings, simulate
+    from mtran_jax import settings
+    from mtran_jax.model import episode, genome
+    from mtran_jax.robot import mjcf, morphology
+    from mtran_jax.sim import simulate
 
     best = json.loads((GAITS / "four_legged_best.json").read_text())
     cfg = settings.override(settings.defaults(), {"episode.seconds": 4.0})
@@ -196,7 +199,7 @@ def test_terrains_runs_on_a_short_episode(tmp_path):
 def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
     import numpy as np
 
-    from mtran_jax.playback import fell_over
+    from mtran_jax.analysis.playback import fell_over
 
     def pose(axis, deg):  # free joint: position, then the quaternion of a turn about axis
         h = np.radians(deg) / 2
@@ -215,7 +218,7 @@ def test_the_mujoco_c_scripts_keep_jax_off_the_gpu(monkeypatch):
 
     import pytest
 
-    from mtran_jax import runner
+    from mtran_jax.run import runner
 
     class Called(Exception):
         pass
@@ -295,7 +298,9 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
         "mjx": {"fitness": 50.0, "worlds_fitness_median": 40.0},
     }
     assert {b: j["keeps_own"] for b, j in transfer.with_own(judged, "cpu").items()} == {"cpu": 0.75, "mjx": 0.2}
-    from mtran_jax import episode, mjcf, morphology, settings
+    from mtran_jax import settings
+    from mtran_jax.model import episode
+    from mtran_jax.robot import mjcf, morphology
 
     cfg = settings.override(settings.defaults(), {"episode.seconds": 0.3})
     morph = morphology.load("two_module")

@@ -1,7 +1,7 @@
 import jax.numpy as jnp
 import numpy as np
 
-from mtran_jax import fitness
+from mtran_jax.model import fitness
 
 
 def test_length_and_width_of_a_known_path():

@@ -3,8 +3,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mtran_jax import ga, genome, optimizers, settings
-from mtran_jax.genome import Genome
+from mtran_jax import settings
+from mtran_jax.model import genome
+from mtran_jax.model.genome import Genome
+from mtran_jax.optim import ga, optimizers
 
 
 def cfg_for(num=6, **kw):
@@ -122,8 +124,8 @@ def test_optimizer_solves_a_synthetic_problem_in_9_of_10_seeds(name, two_module)
 
 
 def test_symmetric_and_local_networks_stay_constrained(two_module):
-    from mtran_jax import morphology
-    from mtran_jax.genome import mirror_tables
+    from mtran_jax.model.genome import mirror_tables
+    from mtran_jax.robot import morphology
 
     morph = morphology.load("four_legged")
     cfg = settings.override(settings.defaults(), {"ga.symmetric": True, "ga.population": 12})

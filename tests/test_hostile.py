@@ -10,8 +10,10 @@ from hypothesis import given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
-from mtran_jax import morphology, runner, settings
+from mtran_jax import settings
 from mtran_jax.errors import MtranError
+from mtran_jax.robot import morphology
+from mtran_jax.run import runner
 
 pytestmark = pytest.mark.hostile
 
@@ -151,7 +153,7 @@ def test_wrong_types_in_a_configuration_are_named(change, message):
 
 
 def test_a_structure_too_deep_for_the_xml_parser_is_refused_with_its_limit_and_a_way_out():
-    from mtran_jax import mjcf
+    from mtran_jax.robot import mjcf
 
     mods = [{"name": f"m{i}", "active": [2 * i, 0, 0], "passive": [2 * i + 1, 0, 0], "axis": "y"} for i in range(200)]
     chain = morphology.parse({"name": "chain", "modules": mods}, "chain")
@@ -193,7 +195,7 @@ def test_a_start_that_fails_leaves_no_folder_behind(tmp_path, monkeypatch):
 
 
 def test_a_population_beyond_the_hosts_memory_is_refused_before_anything_is_made(tmp_path):
-    from mtran_jax import memory
+    from mtran_jax.sim import memory
 
     cfg = settings.override(settings.defaults(), {"ga.population": 10**9})
     with pytest.raises(MtranError, match=r"need about [\d,.]+ GiB of memory, this machine has"):
@@ -208,7 +210,7 @@ def test_a_population_beyond_the_hosts_memory_is_refused_before_anything_is_made
 
 
 def test_more_crossover_points_than_the_genome_has_cuts_is_refused():
-    from mtran_jax import optimizers
+    from mtran_jax.optim import optimizers
 
     morph = morphology.load("two_module")
     cfg = settings.override(settings.defaults(), {"ga.crossover_points": 1000})
@@ -217,7 +219,7 @@ def test_more_crossover_points_than_the_genome_has_cuts_is_refused():
 
 
 def test_a_batch_beyond_the_gpus_memory_is_refused_with_the_estimate(tmp_path, monkeypatch):
-    from mtran_jax import memory
+    from mtran_jax.sim import memory
 
     monkeypatch.setattr(memory, "device_bytes", lambda: 10 * 2**20)  # a GPU of 10 MiB
     cfg = settings.override(settings.defaults(), {"ga.population": 4096, "episode.seconds": 0.15})
@@ -280,7 +282,7 @@ ROW = {"generation": 1, "best": 2.0, "mean": 1.0, "speed": 0.01, "frequency": 0.
     ],
 )
 def test_a_damaged_metrics_file_is_one_line(tmp_path, text, message):
-    from mtran_jax import compare, runs
+    from mtran_jax.run import compare, runs
 
     (tmp_path / "metrics.jsonl").write_bytes(text)
     (tmp_path / "config.json").write_text(json.dumps({"configuration": morphology.read("two_module"),
@@ -291,7 +293,8 @@ def test_a_damaged_metrics_file_is_one_line(tmp_path, text, message):
 
 
 def test_a_generation_without_a_valid_individual_is_strict_json_and_reads_back(tmp_path):
-    from mtran_jax import callbacks, compare, runfolder
+    from mtran_jax.run import callbacks, compare
+    from mtran_jax.run import folder as runfolder
 
     rows = [ROW, ROW | {"generation": 2, "speed": float("nan"), "frequency": float("nan"), "length": float("-inf")}]
     callbacks.write_metrics(tmp_path, [0], [rows])
@@ -308,7 +311,7 @@ def test_a_generation_without_a_valid_individual_is_strict_json_and_reads_back(t
 
 
 def test_compare_refuses_a_run_given_twice(tmp_path):
-    from mtran_jax import compare
+    from mtran_jax.run import compare
 
     for name in ("seed_0", "seed_1"):
         (tmp_path / "b" / name).mkdir(parents=True)
@@ -373,7 +376,7 @@ def test_the_api_takes_part_of_a_tree_and_refuses_a_malformed_one(tmp_path):
     ],
 )
 def test_a_genome_file_is_checked_entry_by_entry(weights, init, said):
-    from mtran_jax import genome
+    from mtran_jax.model import genome
 
     with pytest.raises(MtranError, match=re.escape(said)):
         genome.from_json({"weights": weights, "init": init}, 2)

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from mtran_jax import identify, settings
+from mtran_jax import settings
+from mtran_jax.analysis import identify
 from mtran_jax.errors import MtranError
 
 

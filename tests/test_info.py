@@ -8,7 +8,8 @@ import jax
 import pytest
 from packaging.requirements import Requirement
 
-from mtran_jax import cli, info
+from mtran_jax import cli
+from mtran_jax.cli import info
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,10 @@ from hypothesis import given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
-from mtran_jax import ConfigurationError, episode, mjcf, morphology, settings, simulate
+from mtran_jax import ConfigurationError, settings
+from mtran_jax.model import episode
+from mtran_jax.robot import mjcf, morphology, tree
+from mtran_jax.sim import simulate
 
 PRESETS = morphology.preset_names()
 SIZES = {"four_legged": 9, "h_shaped": 9, "wheel": 6, "thread": 4, "four_legged_b": 5, "single": 1, "two_module": 2}
@@ -25,7 +28,7 @@ def test_every_named_preset_exists_with_its_size():
 def test_preset_builds_for_mujoco_and_mjx(name, module_collision):
     from mujoco import mjx
 
-    from mtran_jax import rollout  # noqa: F401  (quiet mjx import)
+    from mtran_jax.sim import mjx as rollout  # noqa: F401  (quiet mjx import)
 
     cfg = settings.override(settings.defaults(), {"physics.module_collision": module_collision})
     morph = morphology.load(name)
@@ -220,7 +223,7 @@ def _pairwise_distances(morph, root: str, angles) -> np.ndarray:
 @pytest.mark.parametrize("name", ["thread", "wheel"])
 def test_rooting_the_tree_at_its_centre_keeps_the_robot_the_same(name):
     morph = morphology.load(name)
-    assert mjcf.tree_root(morph, "first") == 0 and mjcf.tree_root(morph, "centre") == 3  # a path of 4 / 6 modules
+    assert tree.tree_root(morph, "first") == 0 and tree.tree_root(morph, "centre") == 3  # a path of 4 / 6 modules
     angles = np.random.default_rng(0).uniform(-1.0, 1.0, morph.num)  # same joint angles, other root body
     np.testing.assert_allclose(
         _pairwise_distances(morph, "centre", angles), _pairwise_distances(morph, "first", angles), atol=1e-12
@@ -253,9 +256,9 @@ def test_the_trees_centre_is_the_block_of_least_height(parents):
     """A random tree (block i + 1 hangs from an earlier block, by a rigid or a module edge): the
     three-walk centre is the brute-force argmin of the height, first on a tie."""
     edges = [(p % (i + 1), i + 1, kind) for i, (p, kind) in enumerate(parents)]
-    children, num = mjcf._adjacency(edges), len(parents) + 1
-    brute = min(range(num), key=lambda n: (mjcf._height(children, n), n))
-    assert mjcf._centre(children, num) == brute
+    children, num = tree.adjacency(edges), len(parents) + 1
+    brute = min(range(num), key=lambda n: (tree.height(children, n), n))
+    assert tree.centre(children, num) == brute
 
 
 def test_a_structure_far_from_the_origin_is_placed_by_its_own_cells_and_walks_as_at_the_origin(tmp_path):
@@ -263,7 +266,9 @@ def test_a_structure_far_from_the_origin_is_placed_by_its_own_cells_and_walks_as
     episode, bitwise, as the structure at the origin (the cpu backend's single episode)."""
     import jax
 
-    from mtran_jax import episode, genome, mjcf, simulate
+    from mtran_jax.model import episode, genome
+    from mtran_jax.robot import mjcf
+    from mtran_jax.sim import simulate
 
     near = morphology.read("two_module")
     far = json.loads(json.dumps(near))

@@ -2,7 +2,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mtran_jax import backends, fitness, genome
+from mtran_jax.model import fitness, genome
+from mtran_jax.sim import backend
 
 
 def test_batch_of_8_on_mjx_no_recompile_and_cpu_agrees(two_module, mjx_backend, mjx_evaluate):
@@ -15,7 +16,7 @@ def test_batch_of_8_on_mjx_no_recompile_and_cpu_agrees(two_module, mjx_backend, 
     m2 = mjx_evaluate(genome.population(jax.random.PRNGKey(1), 8, morph.num, cfg))
     assert mjx_backend.evaluate_with_overflow._cache_size() == size  # new genomes, same shape: no recompilation
     assert not np.allclose(m.fitness, m2.fitness)
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     c = cpu.evaluate(pop)
     cpu.close()
     # float32 MJX against float64 MuJoCo C, 1 s episodes: same fitness within 5% (+0.5)
@@ -33,7 +34,7 @@ def test_non_finite_individual_is_flagged_and_the_batch_unchanged(two_module, mj
     assert not bool(m.valid[3]) and float(m.fitness[3]) == fitness.WORST
     keep = np.arange(8) != 3
     np.testing.assert_array_equal(np.asarray(m.fitness)[keep], np.asarray(clean.fitness)[keep])
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     c = cpu.evaluate(bad)
     cpu.close()
     assert not bool(c.valid[3]) and float(c.fitness[3]) == fitness.WORST and bool(np.all(c.valid[keep]))
@@ -43,7 +44,7 @@ def test_leading_runs_axis(two_module, mjx_evaluate):
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)
     two = jax.tree.map(lambda x: x.reshape((2, 4) + x.shape[1:]), pop)
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     a, b = cpu.evaluate(two), cpu.evaluate(pop)
     cpu.close()
     assert a.fitness.shape == (2, 4)

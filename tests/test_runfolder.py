@@ -7,8 +7,10 @@ import re
 
 import pytest
 
-from mtran_jax import runfolder, runner, settings
+from mtran_jax import settings
 from mtran_jax.errors import MtranError
+from mtran_jax.run import folder as runfolder
+from mtran_jax.run import runner
 
 pytestmark = [pytest.mark.hostile, pytest.mark.slow]
 TINY = {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 1}
@@ -136,7 +138,7 @@ def test_a_damaged_config_json_is_named_on_resume_and_the_checkpoints_stay(tmp_p
         runner.evolve(resume=out, generations=2, outputs=False)
     with pytest.raises(MtranError, match="not a run folder \\(no config.json\\)"):
         runner.evolve(resume=tmp_path / "none", generations=2, outputs=False)
-    from mtran_jax import runs
+    from mtran_jax.run import runs
 
     bad = [
         ({"future_key": 3}, "setting ga.future_key: not a setting of this version"),
@@ -359,7 +361,7 @@ def test_a_full_disk_says_which_checkpoint_a_resume_uses_and_the_resume_continue
 def test_a_full_disk_while_the_report_is_written_is_one_line_naming_the_file(tmp_path, monkeypatch):
     import errno
 
-    from mtran_jax import analysis
+    from mtran_jax.model import gait as analysis
 
     def full(path, *args, **kwargs):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))

@@ -46,7 +46,7 @@ def test_resume_equals_uninterrupted_bit_for_bit(tmp_path):
 
 
 def test_a_run_stopped_by_its_time_limit_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch):
-    from mtran_jax import callbacks, loop, runner
+    from mtran_jax.run import callbacks, loop, runner
 
     full = evolve("two_module", tmp_path / "full", tiny(), backend="cpu", outputs=False)
 
@@ -121,7 +121,7 @@ def test_damaged_latest_checkpoint_falls_back(tmp_path):
 
 
 def test_a_configuration_given_on_resume_is_compared_by_its_layout(tmp_path):
-    from mtran_jax import morphology
+    from mtran_jax.robot import morphology
 
     path = tmp_path / "robot.json"
     data = morphology.read("two_module") | {"notes": "first notes"}
@@ -139,7 +139,7 @@ def test_a_configuration_given_on_resume_is_compared_by_its_layout(tmp_path):
 
 
 def test_evolve_takes_a_morphology_or_decoded_json(tmp_path):
-    from mtran_jax import morphology
+    from mtran_jax.robot import morphology
 
     robot = morphology.load("two_module")
     by_name = evolve("two_module", None, tiny(**{"ga.generations": 1}), backend="cpu", outputs=False)
@@ -211,7 +211,7 @@ def test_two_seed_batch_equals_single_runs_on_cpu(tmp_path):
         tmp_path / "b" / "seed_1" / "metrics.jsonl"
     ).exists()
     # the same batch read back as named fields, as a script would
-    from mtran_jax import runs
+    from mtran_jax.run import runs
 
     run = runs.load(tmp_path / "b")
     assert run.seeds == [0, 1] and run.generation == 3 and run.optimizer == "ga" and run.backend == "cpu"
@@ -243,7 +243,7 @@ def test_outputs_of_a_finished_run(tmp_path):
 
 
 def test_stop_when_the_mean_fitness_is_constant():
-    from mtran_jax.loop import converged
+    from mtran_jax.run.loop import converged
 
     tol, window = 1e-3, 10  # the defaults: 0.1% over a window of 10 generations
     flat = [{"mean": 100.0 + 0.01 * (i % 2)} for i in range(12)]
@@ -266,7 +266,7 @@ def test_a_run_stops_on_the_criterion_and_can_be_extended(tmp_path):
 
 
 def test_runs_of_an_older_version_resume_and_a_refused_resume_changes_nothing(tmp_path, monkeypatch):
-    from mtran_jax import runner
+    from mtran_jax.run import runner
 
     full = evolve("two_module", tmp_path / "full", tiny(**{"ga.generations": 4}), backend="cpu", outputs=False)
     # a version whose checkpoints carry the hash of every setting, and which lacked es.population
@@ -301,7 +301,7 @@ def test_progress_is_a_bar_on_a_terminal_and_lines_in_a_log(monkeypatch):
     import io
     import types
 
-    from mtran_jax import callbacks
+    from mtran_jax.run import callbacks
 
     class Tty(io.StringIO):
         def isatty(self):
@@ -341,7 +341,8 @@ def _events(folder):
 def test_log_tensorboard_writes_each_seeds_curves_that_a_reader_parses_back(tmp_path):
     import math
 
-    from mtran_jax import live, runfolder, runner
+    from mtran_jax.run import folder as runfolder
+    from mtran_jax.run import live, runner
 
     tiny = {"episode.seconds": 0.15, "ga.population": 4, "ga.generations": 3, "ga.stop_tolerance": 0.0}
     cfg = settings.override(settings.defaults(), tiny)
@@ -382,7 +383,7 @@ def test_an_evosax_strategy_checkpoints_resumes_exactly_and_batches_seeds_as_alo
         assert a == b
     else:  # CMA-ES's batched linear algebra rounds otherwise: the next generation agrees to float32 (design.md)
         assert a[1]["best"] == pytest.approx(b[1]["best"], rel=1e-5)
-    from mtran_jax import runs
+    from mtran_jax.run import runs
 
     assert runs.load(tmp_path / "part").optimizer == strategy
 
@@ -402,7 +403,7 @@ def test_evosax_names_islands_and_a_missing_extra_are_one_line(tmp_path, monkeyp
 
 
 def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_and_compare(tmp_path):
-    from mtran_jax import compare, runner
+    from mtran_jax.run import compare, runner
 
     cfg = tiny(**{"ga.generations": 2, "robustness.worlds": 4, "robustness.chaos": 2})
     logs = []
@@ -423,7 +424,7 @@ def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_a
 def test_a_run_of_a_version_without_a_namespace_resumes(tmp_path):
     """A version that adds a namespace (evosax, robustness) keeps every earlier run's identity: its
     config.json lacks the namespace, its checkpoints resume."""
-    from mtran_jax import runner
+    from mtran_jax.run import runner
 
     out = tmp_path / "r"
     full = evolve("two_module", tmp_path / "full", tiny(**{"ga.generations": 3}), backend="cpu", outputs=False)
@@ -441,7 +442,7 @@ def test_a_run_started_from_python_takes_a_second_ctrl_c_as_a_keyboard_interrupt
     """The process is the caller's: evolve's own handler never ends it (the command's does, at once)."""
     import threading
 
-    from mtran_jax import signals
+    from mtran_jax.run import signals
 
     sig = signals.Signals(hard=False)
     raised = []

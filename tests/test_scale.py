@@ -45,7 +45,7 @@ def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
     import signal
     import time
 
-    from mtran_jax import runs
+    from mtran_jax.run import runs
 
     out = tmp_path / "sharded"
     two_hosts = tmp_path / "two_processes"

@@ -9,8 +9,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from mtran_jax import backends, fitness, genome, runner, settings, worlds
+from mtran_jax import settings
 from mtran_jax.errors import MtranError
+from mtran_jax.model import fitness, genome
+from mtran_jax.run import runner
+from mtran_jax.sim import backend, worlds
 
 
 def _worlds(ep, nbody, n, **change):
@@ -22,7 +25,7 @@ def _worlds(ep, nbody, n, **change):
 def test_identity_world_is_the_unperturbed_episode_bitwise_on_cpu(two_module):
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(0), 4, morph.num, cfg)
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     plain, same = cpu.evaluate(pop), cpu.evaluate(pop, _worlds(ep, mjm.nbody, 4))
     cpu.close()
     for k in plain._fields:
@@ -34,7 +37,7 @@ def test_each_perturbation_acts_on_the_cpu_backend(two_module):
     episode."""
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(1), 1, morph.num, cfg)
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     base = float(cpu.evaluate(pop).fitness[0])
     shove = dict(push=np.array([0.0, 15.0, 0.0], np.float32), push_from=np.int32(0), push_until=np.int32(20))
     pushed = cpu.evaluate(pop, _worlds(ep, mjm.nbody, 1, **shove))
@@ -77,7 +80,7 @@ def test_mjx_applies_the_same_worlds_as_the_cpu_backend(two_module, mjx_backend)
     same = jax.device_get(mjx_backend.evaluate(pop, _worlds(ep, mjm.nbody, 8)))
     np.testing.assert_allclose(same.fitness, plain.fitness, rtol=1e-5)
     got = jax.device_get(mjx_backend.evaluate(one, w))
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     ref = cpu.evaluate(one, w)
     cpu.close()
     assert len(set(np.round(ref.length, 6))) == len(each)  # every world is another episode
@@ -160,11 +163,11 @@ def test_bad_replica_settings_are_refused_in_one_line(pair, said):
 
 
 def test_a_robustness_record_is_the_same_for_the_same_gait_and_draws_worlds_no_run_draws(two_module):
-    from mtran_jax import robustness
+    from mtran_jax.analysis import robustness
 
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(5), 2, morph.num, cfg)
-    cpu = backends.make("cpu", mjm, ep)
+    cpu = backend.make("cpu", mjm, ep)
     try:
         first = robustness.judge(cpu, pop, [3, 4], cfg, mjm, ep)
         again = robustness.judge(cpu, pop, [3, 4], cfg, mjm, ep)
@@ -187,7 +190,7 @@ def test_a_robustness_record_is_the_same_for_the_same_gait_and_draws_worlds_no_r
 
 
 def test_the_chaos_probe_moves_only_the_initial_states_within_its_scale(two_module):
-    from mtran_jax import robustness
+    from mtran_jax.analysis import robustness
 
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(5), 1, morph.num, cfg)

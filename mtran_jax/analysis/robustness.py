@@ -1,0 +1,89 @@
+"""How robust a gait is (beyond the paper): its fitness is one sample of a chaotic system, so every
+result is also judged in ``robustness.worlds`` fresh worlds perturbed within the ``perturb`` ranges
+(``worlds.draw``) and by a chaos probe (``robustness.chaos`` copies whose initial CPG states are
+scaled by 1 + ``robustness.chaos_scale`` x u, u uniform in [-1, 1]), all in one batch on the run's
+own backend beside the gait in its nominal world.
+
+The worlds come from ``PRNGKey(KEY)`` folded with the run's seed, a stream no run draws from (a run's
+optimizer and its replica worlds start from ``PRNGKey(seed)``). The chaos scale's default, 1e-6, is
+a change of a few float32 steps of the CPG state at any magnitude (float32 resolves about 1.2e-7;
+1e-9 is below its rounding, and changes nothing).
+"""
+
+from __future__ import annotations
+
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..model.fitness import WORST
+from ..model.genome import Genome
+from ..settings import typed
+from ..sim import worlds
+
+KEY = 0x0B57  # the probe's own stream
+
+
+def batch(genomes: Genome, seeds: list[int], cfg, nbody: int, n_ctrl: int) -> tuple[Genome, worlds.World]:
+    """(genomes, worlds) of shape (runs, 1 + M + C): each run's gait in its nominal world, in M fresh
+    worlds, and C chaos copies in the nominal world."""
+    t = typed(cfg)
+    m, c = t.robustness.worlds, t.robustness.chaos
+    num = genomes.weights.shape[-1]
+    r = worlds.ranges(t.perturb, t.episode.control_dt)
+
+    def one(g: Genome, seed) -> tuple[Genome, worlds.World]:
+        kw, kc = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(KEY), seed))
+        drawn = jax.vmap(lambda k: worlds.draw(k, r, num, nbody, n_ctrl))(jax.random.split(kw, m))
+        nominal = jax.tree.map(lambda x: jnp.broadcast_to(x, (1 + c,) + x.shape), worlds.identity(num, nbody))
+        w = jax.tree.map(lambda a, b: jnp.concatenate([a[:1], b, a[1:]]), nominal, drawn)
+        scale = 1.0 + t.robustness.chaos_scale * jax.random.uniform(kc, (c, 1, 1), jnp.float32, -1.0, 1.0)
+        init = jnp.concatenate([jnp.broadcast_to(g.init, (1 + m,) + g.init.shape), g.init * scale])
+        return Genome(jnp.broadcast_to(g.weights, (1 + m + c,) + g.weights.shape), init), w
+
+    return jax.vmap(one)(genomes, jnp.asarray(seeds, jnp.int32))
+
+
+def record(fitness: np.ndarray, m: int, c: int, scale: float, backend: str, seconds: float) -> dict:
+    """One gait's record from its 1 + M + C fitness values (a failed episode counts as eq. 7's worst)."""
+    f = np.asarray(fitness, np.float64)
+    nominal, w, chaos = float(f[0]), f[1 : 1 + m], f[1 + m :]
+    doc = {"backend": backend, "nominal": nominal, "worlds": m, "seconds": seconds}
+    if m:
+        median = float(np.median(w))
+        doc |= {"median": median, "q10": float(np.quantile(w, 0.1)), "q90": float(np.quantile(w, 0.9))}
+        doc |= {"share": median / nominal if nominal > 0 else None, "failed": int(np.sum(w <= WORST))}
+    if c:
+        spread = float(chaos.max() - chaos.min()) if c > 1 else 0.0
+        doc["chaos"] = {"draws": c, "scale": scale, "min": float(chaos.min()), "max": float(chaos.max())}
+        doc["chaos"]["spread"] = spread / abs(nominal) if nominal else None
+    return doc
+
+
+def judge(backend, genomes: Genome, seeds: list[int], cfg, mjm, ep) -> list[dict] | None:
+    """Each run's robustness record (``genomes``: one best gait per seed), evaluated in one batch of
+    runs x (1 + M + C) episodes on ``backend``; None where ``robustness.worlds`` and ``.chaos`` are 0."""
+    t = typed(cfg).robustness
+    if t.worlds == 0 and t.chaos == 0:
+        return None
+    t0 = time.time()
+    g, w = batch(genomes, seeds, cfg, mjm.nbody, ep.n_ctrl)
+    fit = np.asarray(jax.tree.map(np.asarray, backend.evaluate(g, w)).fitness)
+    seconds = round(time.time() - t0, 2)
+    return [record(f, t.worlds, t.chaos, t.chaos_scale, backend.name, seconds) for f in fit]
+
+
+def line(rec: dict) -> str:
+    """The record in words, for the run's closing lines."""
+    parts = []
+    if rec.get("worlds"):
+        share = "n/a" if rec["share"] is None else f"{100 * rec['share']:.0f}%"
+        parts.append(
+            f"median over {rec['worlds']} fresh worlds {rec['median']:.4g} ({share} of nominal {rec['nominal']:.4g}; "
+            f"q10 {rec['q10']:.4g}, {rec['failed']} failed)"
+        )
+    if "chaos" in rec and rec["chaos"]["spread"] is not None:
+        parts.append(f"chaos spread {100 * rec['chaos']['spread']:.2g}% over {rec['chaos']['draws']} draws")
+    return "; ".join(parts) + f" ({rec['backend']}, {rec['seconds']:g} s)"

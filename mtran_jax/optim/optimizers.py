@@ -1,0 +1,79 @@
+"""The optimizers behind one interface: ``init(key)``, ``ask(state)``, ``tell(state, pop, fitness)``
+per run (vmapped over runs by the loop), and the capabilities an optimizer declares: ``migrate``
+(the island model over the runs' axis; None where it has no population to exchange).
+
+``ga`` is the paper's GA (§III-D); ``es`` an OpenAI-ES with optax, for comparison; ``evosax:NAME``
+any of evosax's strategies (``strategies``). The loop keeps the
+best-so-far and applies the stop rule for every optimizer alike.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from ..errors import MtranError
+from ..model.genome import allowed, mirror_tables
+from ..robot.morphology import Morphology
+from ..settings import typed
+from . import es, ga, strategies
+
+
+class Optimizer(NamedTuple):
+    name: str
+    population: int
+    init: Callable[[Any], Any]  # key -> state
+    ask: Callable[[Any], Any]  # state -> population (Genome) to evaluate
+    tell: Callable[[Any, Any, Any], Any]  # state, population, fitness -> state
+    migrate: Callable[[Any, Any, int, int], Any] | None = None  # states of all runs, generation, interval, migrants
+
+
+def network_mask(morph: Morphology, network: str) -> np.ndarray:
+    """Which weights may be non-zero: 'global' every pair (§III), 'local' only CPGs of the
+    same or of directly connected modules (§V-B). The diagonal is always 0."""
+    mask = allowed(morph.num)
+    if network == "local":
+        near = np.eye(len(morph.modules), dtype=bool)
+        for c in morph.connections:
+            near[c.active, c.passive] = near[c.passive, c.active] = True
+        mask = mask * np.kron(near, np.ones((2, 2), bool)).astype(np.int8)
+    return mask
+
+
+OPTIMIZERS = {"ga": ga, "es": es}  # each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC
+
+
+def check(name: str) -> None:
+    """``name`` is an optimizer this installation has (ga, es, evosax:NAME with evosax installed)."""
+    if name.startswith(strategies.PREFIX):
+        strategies.algorithm(name[len(strategies.PREFIX) :])
+    elif name not in OPTIMIZERS:
+        raise MtranError(f"optimizer {name!r}: not one of {', '.join(OPTIMIZERS)} or {strategies.PREFIX}NAME")
+
+
+def make(name: str, cfg, morph: Morphology) -> Optimizer:
+    """The optimizer ``name`` for ``morph`` under ``cfg``; what it cannot do is refused by its capabilities."""
+    ga = typed(cfg).ga
+    mask = network_mask(morph, ga.network)
+    check(name)
+    mod, extra = OPTIMIZERS.get(name), {}
+    if name.startswith(strategies.PREFIX):
+        mod, extra = strategies, {"strategy": name[len(strategies.PREFIX) :]}
+    if ga.symmetric:
+        if not getattr(mod, "SYMMETRIC", False):
+            raise MtranError(f"setting ga.symmetric: the {name} optimizer evolves no symmetric network (§V-A: the GA)")
+        if not morph.mirror:
+            raise MtranError(f"setting ga.symmetric: configuration {morph.name} has no mirror map")
+        extra["mirror"] = mirror_tables(morph.mirror, morph.num)
+    c = mod.make_config(cfg, mask, **extra)
+    return Optimizer(
+        name,
+        c.population,
+        functools.partial(mod.init, cfg=c),
+        functools.partial(mod.ask, cfg=c),
+        functools.partial(mod.tell, cfg=c),
+        getattr(mod, "migrate", None),
+    )
