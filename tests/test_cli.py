@@ -7,6 +7,8 @@ import mujoco
 import pytest
 
 from mtran_jax import cli
+from mtran_jax.cli import evolve as cli_evolve
+from mtran_jax.cli import simulate as cli_simulate
 
 pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these out
 
@@ -308,11 +310,14 @@ def test_a_cpu_run_keeps_jax_off_the_gpu(tmp_path):
     # JAX's GPU client takes 75% of the card at start-up: a cpu-backend run must not start it
     (tmp_path / "config.json").write_text(json.dumps({"backend": "cpu"}))
     args = cli.parser().parse_args(["evolve", "--resume", str(tmp_path)])
-    assert cli._intended_backend(args) == "cpu"
+    assert cli_evolve._intended_backend(args) == "cpu"
     (tmp_path / "config.json").write_text(json.dumps({"backend": "mjx"}))
-    assert cli._intended_backend(args) == "mjx"
-    assert cli._intended_backend(cli.parser().parse_args(["evolve", "two_module", "--set", "run.backend=cpu"])) == "cpu"
-    assert cli._intended_backend(cli.parser().parse_args(["evolve", "two_module"])) == "auto"
+    assert cli_evolve._intended_backend(args) == "mjx"
+    assert (
+        cli_evolve._intended_backend(cli.parser().parse_args(["evolve", "two_module", "--set", "run.backend=cpu"]))
+        == "cpu"
+    )
+    assert cli_evolve._intended_backend(cli.parser().parse_args(["evolve", "two_module"])) == "auto"
     run = (
         f"evolve two_module --backend cpu --population 4 --generations 1 --seconds 0.15 --out {tmp_path / 'r'} --quiet"
     )
@@ -423,7 +428,7 @@ def test_simulate_takes_a_run_folder_and_names_a_batch_s_best_seed(tmp_path, cap
         assert (
             f"is a batch of 2 seeds, one best.json each: give one, e.g. the best, {tmp_path}/seed_1/best.json" in said
         )
-    assert cli._read_genome_file(str(tmp_path / "seed_0")) == {"fitness": 1.5}  # a run folder: its best.json
+    assert cli_simulate._read_genome_file(str(tmp_path / "seed_0")) == {"fitness": 1.5}  # a run folder: its best.json
     from mtran_jax.cli import fidelity
 
     with pytest.raises(cli.MtranError, match="is a batch of 2 seeds"):  # the scripts' --best, the same rule

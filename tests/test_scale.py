@@ -32,6 +32,12 @@ def forced_cpu_devices(n: int) -> dict:
     return env
 
 
+def _said(stderr: str) -> str:
+    """What a failed process said: its lines naming an error or a timeout (JAX's own come before its stack)."""
+    lines = [x for x in stderr.splitlines() if any(w in x for w in ("rror", "imeout", "DEADLINE", "Unavailable"))]
+    return "\n".join(lines[:12])[:3000] or stderr[-800:]
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("localhost", 0))
@@ -79,7 +85,7 @@ def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
     metrics, t0 = two_hosts / "metrics.jsonl", time.time()
     while (not metrics.exists() or len(metrics.read_text().splitlines()) < 2) and time.time() - t0 < 900:
         if any(q.poll() is not None for q in procs):  # one ended early: its error, not a wait of 15 minutes
-            raise AssertionError([q.communicate()[1][-800:] for q in procs])
+            raise AssertionError([_said(q.communicate()[1]) for q in procs])
         time.sleep(0.2)
     procs[1].send_signal(signal.SIGTERM)
     errs = [q.communicate(timeout=900)[1] for q in procs]

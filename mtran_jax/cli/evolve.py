@@ -4,6 +4,7 @@ backend, XLA's determinism, the compilation cache, several processes)."""
 from __future__ import annotations
 
 import json
+import shlex  # here, not in _go_on: the signal watcher thread calls it
 import sys
 from pathlib import Path
 
@@ -106,8 +107,6 @@ def _new_run(args, log):
 
 def _go_on(out: Path) -> str:
     """How a stopped run goes on: the resume command (shell-quoted, to paste back), or the same again."""
-    import shlex
-
     if (out / "config.json").exists():
         return f"resume with mtran evolve --resume {shlex.quote(str(out))}"
     return "run the same command again"

@@ -87,19 +87,8 @@ def cmd_simulate(args) -> int:
     doc["speed_cm_s"] = analysis.speed_cm_s(traj.com, ep.seconds) if doc["valid"] else float("nan")
     doc["robustness"] = _robustness(mjm, ep, g, cfg, data.get("seed", 0) if isinstance(data.get("seed"), int) else 0)
     (out / "metrics.json").write_text(json_text(doc, indent=1))  # a failed episode's terms: null
-    names = morph.joint_names()
-    header = [
-        "time_s",
-        *[f"{n}_angle" for n in names],
-        *[f"{n}_output" for n in names],
-        *[f"{n}_torque" for n in names],
-        "com_x",
-        "com_y",
-        "com_z",
-    ]
-    rows = np.column_stack([traj.time, traj.angles, traj.output, traj.torque, traj.com[1:]])
-    np.savetxt(out / "trajectory.csv", rows, delimiter=",", header=",".join(header), comments="", fmt="%.6g")
-    analysis.plot_trajectory(out / "trajectory.png", traj, names, f"{morph.name}")
+    _write_trajectory(out / "trajectory.csv", traj, morph.joint_names())
+    analysis.plot_trajectory(out / "trajectory.png", traj, morph.joint_names(), f"{morph.name}")
     if not args.no_video:
         from ..analysis import render
 
@@ -114,6 +103,15 @@ def cmd_simulate(args) -> int:
         )
         return 1
     return 0
+
+
+def _write_trajectory(path: Path, traj, names: list[str]) -> None:
+    """The trajectory as CSV: time, each joint's angle, CPG output and torque, the COM."""
+    import numpy as np
+
+    header = ["time_s", *[f"{n}_{k}" for k in ("angle", "output", "torque") for n in names], "com_x", "com_y", "com_z"]
+    rows = np.column_stack([traj.time, traj.angles, traj.output, traj.torque, traj.com[1:]])
+    np.savetxt(path, rows, delimiter=",", header=",".join(header), comments="", fmt="%.6g")
 
 
 def _robustness(mjm, ep, g, cfg, seed: int) -> dict | None:

@@ -2,14 +2,15 @@
 single-episode simulation follow these rules, so they simulate the same episode:
 
 - start: the 'init' keyframe after one forward pass; the CPG at the genome's initial state;
-- each 15 ms control step: the CPG steps on the measured joint angles and its output is the motor
-  voltage (``control``); the solver's warm start is cleared (``mujoco.rollout``, which the cpu
-  backend is built on, starts every call cold and hands no warm start back, so all backends do);
-  ``n_sub`` physics steps follow with the voltage held;
+- each 15 ms control step (``control_step``, the one order every path follows, each path giving its
+  ``Physics``): the CPG steps on the measured joint angles and its output is the motor voltage
+  (``control``); the solver's warm start is cleared (``mujoco.rollout``, which the cpu backend is
+  built on, starts every call cold and hands no warm start back, so all backends do); ``n_sub``
+  physics steps follow with the voltage held;
 - loss: each physics step adds sum |actuator force * joint velocity| * dt, the force read from the
   ``actuatorfrc`` sensors (the motor law is written once, in the MJCF), the velocity that of the
   step's start (``power``);
-- validity (``control``, ``check``): finite CPG and body state, COM under the height limit, root
+- validity (``control``, ``control_step``): finite CPG and body state, COM under the height limit, root
   under the speed limit, and on MuJoCo C no reset (``clock_kept``: MuJoCo C resets a simulation whose
   accelerations go non-finite instead of letting them spread); an individual that fails once stays
   invalid, idles at the start state and scores ``fitness.WORST``;
@@ -19,7 +20,7 @@ single-episode simulation follow these rules, so they simulate the same episode:
 from __future__ import annotations
 
 import dataclasses
-from typing import NamedTuple
+from typing import NamedTuple, Protocol
 
 import jax
 import jax.numpy as jnp
@@ -152,11 +153,39 @@ def clock_kept(ep: Episode, before, after, xp=np):
     return xp.abs(after - before - ep.n_sub * ep.timestep) < 0.5 * ep.timestep
 
 
-def check(ep: Episode, carry: Carry, loss, qpos, qvel, com, prev_xy):
-    """End of a control step: the loss so far, validity (once invalid, always), and the COM point of
-    the path (held where the individual is invalid, for it idles at the start state)."""
-    valid = carry.valid & within_bounds(ep, qpos, qvel, com)
-    return carry._replace(loss=loss, valid=valid), jnp.where(valid, com[:2], prev_xy)
+class Physics(Protocol):
+    """What one path's physics gives the control step: its own state (MJX data, MuJoCo C states of a
+    batch, one MjData), kept in its own precision, the loss integral of eq. (7) inside it."""
+
+    def sensed(self, state):
+        """What the CPG measures: the joint angles in CPG order (float32)."""
+
+    def advance(self, state, ctrl, t):
+        """The solver started cold, the world's push, ``n_sub`` physics steps with ``ctrl`` held, the
+        loss added step by step (``power``) -> (state, MuJoCo C's clock kept: ``clock_kept``)."""
+
+    def body(self, state):
+        """(qpos, qvel, com) at the step's end."""
+
+    def keep(self, state, ctrl, carry, valid, t):
+        """What the path records of this step (before the idle reset), or None."""
+
+    def idle(self, state, valid):
+        """The individuals no longer valid, back at the start state."""
+
+
+def control_step(ep: Episode, physics: Physics, genome: Genome, carry: Carry, xy, state, t, step_cpg=None, xp=jnp):
+    """One 15 ms control step, in the order of every path (cpu, mjx, warp, the single episode): the CPG on
+    the measured angles (eqs. 1-5, ``control``; ``step_cpg`` the same jitted for a batch), the physics
+    (``Physics.advance``), validity (once invalid, always: finite, in bounds, MuJoCo C's clock kept), the
+    COM path point (held where invalid), the step's record, the idle reset. -> (carry, xy, state, record)."""
+    carry, ctrl = (step_cpg or (lambda *a: control(ep, *a)))(genome, carry, physics.sensed(state), t)
+    state, clock = physics.advance(state, ctrl, t)
+    qpos, qvel, com = physics.body(state)
+    valid = xp.asarray(carry.valid) & clock & within_bounds(ep, qpos, qvel, com, xp)
+    xy = xp.where(valid[..., None], com[..., :2], xy)
+    kept = physics.keep(state, ctrl, carry, valid, t)
+    return carry._replace(valid=valid), xy, physics.idle(state, valid), kept
 
 
 def finish(ep: Episode, path, carry: Carry) -> fitness.Metrics:

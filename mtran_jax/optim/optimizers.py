@@ -10,25 +10,49 @@ best-so-far and applies the stop rule for every optimizer alike.
 from __future__ import annotations
 
 import functools
-from collections.abc import Callable
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
+import jax
 import numpy as np
 
 from ..errors import MtranError
-from ..model.genome import allowed, mirror_tables
+from ..model.genome import Genome, allowed, mirror_tables
 from ..robot.morphology import Morphology
 from ..settings import typed
 from . import es, ga, strategies
 
+State = Any  # an optimizer's own state: a pytree of arrays (its key included), one per run
+
+
+class Init(Protocol):
+    def __call__(self, key: jax.Array) -> State:
+        """A run's first state from its key."""
+
+
+class Ask(Protocol):
+    def __call__(self, state: State) -> Genome:
+        """The population to evaluate, (population, ...) genomes."""
+
+
+class Tell(Protocol):
+    def __call__(self, state: State, population: Genome, fitness: jax.Array) -> State:
+        """The next state from the population asked and its fitness."""
+
+
+class Migrate(Protocol):
+    def __call__(self, states: State, generation: jax.Array, interval: int, migrants: int) -> State:
+        """The states of all runs (leading axis) after the island model's exchange at ``generation``."""
+
 
 class Optimizer(NamedTuple):
+    """An optimizer as pure functions, in the manner of optax's ``GradientTransformation``."""
+
     name: str
     population: int
-    init: Callable[[Any], Any]  # key -> state
-    ask: Callable[[Any], Any]  # state -> population (Genome) to evaluate
-    tell: Callable[[Any, Any, Any], Any]  # state, population, fitness -> state
-    migrate: Callable[[Any, Any, int, int], Any] | None = None  # states of all runs, generation, interval, migrants
+    init: Init
+    ask: Ask
+    tell: Tell
+    migrate: Migrate | None = None  # None: no population to exchange (no islands)
 
 
 def network_mask(morph: Morphology, network: str) -> np.ndarray:

@@ -67,7 +67,7 @@ class Signals:
                          "checkpoint (during start-up: at once); again: stop at once")  # fmt: skip
 
     def _abort(self) -> None:
-        for f in self.on_abort:
+        for f in list(self.on_abort):  # a copy: the main thread may be taking its callbacks off meanwhile
             try:
                 f()
             except Exception:  # the process ends now whatever a clean-up does

@@ -101,46 +101,84 @@ class CpuBackend:
         g = jax.tree.map(lambda x: jnp.asarray(x).reshape((-1,) + x.shape[len(lead) :]), genomes)
         g = jax.device_put(g, self.cpu)
         n = g.weights.shape[0]
-        state0, com0, spec, pushes = self.state0[None], self.com0[None, :2], mujoco.mjtState.mjSTATE_CTRL, None
+        state0, com0, spec, pushes, flat = (
+            self.state0[None],
+            self.com0[None, :2],
+            mujoco.mjtState.mjSTATE_CTRL,
+            None,
+            None,
+        )
         if worlds is not None:
             m, state0, com0, flat = self._in_worlds(worlds, lead)
             spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
             pushes = np.zeros((n, self.mjm.nbody, 6))
-        state = np.broadcast_to(state0, (n, self.state0.size)).copy()
+        physics = _Batch(self, m, state0, spec, pushes, flat, n, outputs)
+        state = (np.broadcast_to(state0, (n, self.state0.size)).copy(), None, np.zeros(n))
         carry = h.start(g)
         path = np.zeros((n, ep.n_ctrl + 1, 2))
         path[:, 0] = com0
-        loss = np.zeros(n)
-        valid = np.ones(n, bool)
-        out_state = np.empty((n, ep.n_sub, state.shape[1]))
-        out_sens = np.empty((n, ep.n_sub, self.mjm.nsensordata))
         record = np.zeros((n, ep.n_ctrl, ep.num), np.float32) if outputs else None
-        qadr = self.qpos_sl.start + ep.qadr
-        dadr = self.qvel_sl.start + ep.dadr
         for t in range(ep.n_ctrl if ep_steps is None else ep_steps):
-            carry, ctrl = h.control(g, carry, state[:, qadr].astype(np.float32), t)
-            valid &= np.asarray(carry.valid)
-            control = np.asarray(ctrl, np.float64)
-            if outputs:
-                record[:, t] = control
-            if pushes is not None:  # the applied forces of every body, after the controls
-                pushes[:, self.root, :3] = W.pushing(flat, t, np)
-                control = np.concatenate([control, pushes.reshape(n, -1)], axis=1)
-            control = np.repeat(control[:, None, :], ep.n_sub, axis=1)
-            self.pool.rollout(
-                m, self.datas, state, control, control_spec=spec, nstep=ep.n_sub, state=out_state, sensordata=out_sens
+            carry, path[:, t + 1], state, kept = E.control_step(
+                ep, physics, g, carry, path[:, t], state, t, step_cpg=h.control, xp=np
             )
-            for k in range(ep.n_sub):  # the loss, step by step in the order simulate.run adds it
-                omega = state[:, dadr] if k == 0 else out_state[:, k - 1, dadr]
-                loss += E.power(ep, out_sens[:, k], omega, np)
-            valid &= E.clock_kept(ep, state[:, 0], out_state[:, -1, 0])  # the state starts with the time
-            state = out_state[:, -1].copy()
-            com = out_sens[:, -1, ep.com_adr : ep.com_adr + 3]
-            valid &= E.within_bounds(ep, state[:, self.qpos_sl], state[:, self.qvel_sl], com, np)
-            state[~valid] = np.broadcast_to(state0, state.shape)[~valid]  # a failed one idles at its start state
-            path[:, t + 1] = np.where(valid[:, None], com[:, :2], path[:, t])
-            carry = carry._replace(valid=jnp.asarray(valid))
+            if outputs:
+                record[:, t] = kept
+        loss, valid = state[2], np.asarray(carry.valid)
         carry = carry._replace(loss=jnp.asarray(loss, jnp.float32), valid=jnp.asarray(valid))
         metrics = h.finish(jnp.asarray(path, jnp.float32), carry)
         metrics = jax.tree.map(lambda x: np.asarray(x).reshape(lead + x.shape[1:]), metrics)
         return (metrics, record.reshape(lead + record.shape[1:])) if outputs else metrics
+
+
+class _Batch:
+    """The control step's physics for a batch on MuJoCo C (``E.Physics``): state = (full physics states,
+    the COM at the last physics step, the loss so far in float64); one ``mujoco.rollout`` call per step."""
+
+    def __init__(self, backend: CpuBackend, models, state0, spec, pushes, worlds, n: int, outputs: bool):
+        self.b, self.models, self.state0, self.spec, self.pushes, self.worlds = (
+            backend,
+            models,
+            state0,
+            spec,
+            pushes,
+            worlds,
+        )
+        self.outputs = outputs
+        self.out_state = np.empty((n, backend.ep.n_sub, state0.shape[1]))
+        self.out_sens = np.empty((n, backend.ep.n_sub, backend.mjm.nsensordata))
+        self.qadr = backend.qpos_sl.start + backend.ep.qadr
+        self.dadr = backend.qvel_sl.start + backend.ep.dadr
+
+    def sensed(self, state):
+        return state[0][:, self.qadr].astype(np.float32)
+
+    def advance(self, state, ctrl, t):
+        ep, (x, _, loss), n = self.b.ep, state, state[0].shape[0]
+        control = np.asarray(ctrl, np.float64)
+        if self.pushes is not None:  # the applied forces of every body, after the controls
+            self.pushes[:, self.b.root, :3] = W.pushing(self.worlds, t, np)
+            control = np.concatenate([control, self.pushes.reshape(n, -1)], axis=1)
+        control = np.repeat(control[:, None, :], ep.n_sub, axis=1)  # held over the step (rollout starts cold)
+        out_state, out_sens = self.out_state, self.out_sens
+        self.b.pool.rollout(
+            self.models, self.b.datas, x, control, control_spec=self.spec, nstep=ep.n_sub, state=out_state,
+            sensordata=out_sens,
+        )  # fmt: skip
+        loss = loss.copy()
+        for k in range(ep.n_sub):  # the loss, step by step in the order simulate.run adds it
+            omega = x[:, self.dadr] if k == 0 else out_state[:, k - 1, self.dadr]
+            loss += E.power(ep, out_sens[:, k], omega, np)
+        clock = E.clock_kept(ep, x[:, 0], out_state[:, -1, 0])  # the state starts with the time
+        return (out_state[:, -1].copy(), out_sens[:, -1, ep.com_adr : ep.com_adr + 3].copy(), loss), clock
+
+    def body(self, state):
+        return state[0][:, self.b.qpos_sl], state[0][:, self.b.qvel_sl], state[1]
+
+    def keep(self, state, ctrl, carry, valid, t):
+        return np.asarray(ctrl, np.float64) if self.outputs else None
+
+    def idle(self, state, valid):
+        x = state[0]
+        x[~valid] = np.broadcast_to(self.state0, x.shape)[~valid]  # a failed one idles at its start state
+        return x, state[1], state[2]

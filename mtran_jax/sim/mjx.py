@@ -106,6 +106,52 @@ def in_world(mx, d0, qadr, subtree, world: W.World):
     return mx, mjx.forward(mx, d0.replace(qpos=d0.qpos.at[qadr].add(world.angles)))
 
 
+class _Physics:
+    """The control step's physics on MJX (``E.Physics``) for one individual of a vmapped batch: state =
+    (MJX data, the loss so far, warp's overflow bits)."""
+
+    def __init__(self, ep: E.Episode, mxw, start, world, root: int, warp: bool, record: bool):
+        self.ep, self.mxw, self.start, self.world = ep, mxw, start, world
+        self.root, self.warp, self.record = root, warp, record
+        self.qadr, self.dadr = np.asarray(ep.qadr), np.asarray(ep.dadr)
+
+    def sensed(self, state):
+        return state[0].qpos[self.qadr]
+
+    def advance(self, state, ctrl, t):
+        (d, loss, ovf), ep, dadr = state, self.ep, self.dadr
+        d = d.replace(ctrl=ctrl, qacc_warmstart=jnp.zeros_like(d.qacc_warmstart))  # cold start, as every backend
+        if self.world is not None:
+            d = d.replace(xfrc_applied=d.xfrc_applied.at[self.root, :3].set(W.pushing(self.world, t)))
+
+        def substep(c, _):
+            d, loss = c
+            omega = d.qvel[dadr]  # the velocity the step's actuator force comes from
+            d = mjx.step(self.mxw, d)
+            return (d, loss + E.power(ep, d.sensordata, omega)), None
+
+        (d, loss), _ = jax.lax.scan(substep, (d, loss), None, length=ep.n_sub, unroll=ep.unroll_substeps)
+        if self.warp:
+            ovf = ovf | d._impl.overflow.reshape(()).astype(jnp.int32)
+        return (d, loss, ovf), True  # no reset on MJX: the clock always moves on
+
+    def body(self, state):
+        d, ep = state[0], self.ep
+        return d.qpos, d.qvel, d.sensordata[ep.com_adr : ep.com_adr + 3]
+
+    def keep(self, state, ctrl, carry, valid, t):
+        if not self.record:
+            return None
+        d, ep = state[0], self.ep
+        force = d.sensordata[ep.force_adr : ep.force_adr + ep.num]
+        com = d.sensordata[ep.com_adr : ep.com_adr + 3]
+        return Step(d.qpos, d.qvel[self.dadr], ctrl, carry.cpg[:, 0], com, force)
+
+    def idle(self, state, valid):
+        d, loss, ovf = state
+        return d.where(~valid, self.start), loss, ovf  # a failed one idles at the start state
+
+
 def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworld: int = 1, sizes=None, record=False):
     """episode(genome, world=None) -> (Metrics, overflow bits) of one individual, vmapped over
     ``nworld`` of them (warp sizes its contact pool by it); with ``record`` also the per-step
@@ -115,41 +161,26 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworl
         mx = put_model(mjm, dev, impl)
         d0 = initial_data(mjm, mx, impl, nworld, sizes)
         com0 = np.asarray(d0.sensordata[ep.com_adr : ep.com_adr + 3])
-    qadr, dadr = np.asarray(ep.qadr), np.asarray(ep.dadr)  # numpy: constants of any trace that uses the function
+    qadr = np.asarray(ep.qadr)  # numpy: a constant of any trace that uses the function
     warp = impl == "warp"
     subtree = W.subtrees(mjm)
     root = W.root_body(mjm)
 
     def episode(genome: Genome, world: W.World | None = None):
         mxw, start = (mx, d0) if world is None else in_world(mx, d0, qadr, subtree, world)
-
-        def substep(c, _):
-            d, loss = c
-            omega = d.qvel[dadr]  # the velocity the step's actuator force comes from
-            d = mjx.step(mxw, d)
-            return (d, loss + E.power(ep, d.sensordata, omega)), None
+        physics = _Physics(ep, mxw, start, world, root, warp, record)
 
         def control_step(c, t):
-            d, carry, xy, ovf = c
-            carry, ctrl = E.control(ep, genome, carry, d.qpos[qadr], t)
-            d = d.replace(ctrl=ctrl, qacc_warmstart=jnp.zeros_like(d.qacc_warmstart))  # cold start, as every backend
-            if world is not None:
-                d = d.replace(xfrc_applied=d.xfrc_applied.at[root, :3].set(W.pushing(world, t)))
-            (d, loss), _ = jax.lax.scan(substep, (d, carry.loss), None, length=ep.n_sub, unroll=ep.unroll_substeps)
-            com = d.sensordata[ep.com_adr : ep.com_adr + 3]
-            carry, xy = E.check(ep, carry, loss, d.qpos, d.qvel, com, xy)
-            if warp:
-                ovf = ovf | d._impl.overflow.reshape(()).astype(jnp.int32)
-            force = d.sensordata[ep.force_adr : ep.force_adr + ep.num]
-            out = Step(d.qpos, d.qvel[dadr], ctrl, carry.cpg[:, 0], com, force)
-            d = d.where(~carry.valid, start)  # a failed one idles at the start state
-            return (d, carry, xy, ovf), (xy, out if record else None)
+            state, carry, xy = c
+            carry, xy, state, kept = E.control_step(ep, physics, genome, carry, xy, state, t)
+            return (state, carry, xy), (xy, kept)
 
         carry0 = E.start(ep, genome)
         xy0 = start.sensordata[ep.com_adr : ep.com_adr + 2]
-        c0 = (start, carry0, xy0, jnp.int32(0))
-        (_, carry, _, ovf), (path, steps) = jax.lax.scan(control_step, c0, jnp.arange(ep.n_ctrl), unroll=ep.unroll)
-        metrics = E.finish(ep, jnp.concatenate([xy0[None], path]), carry)
+        c0 = ((start, carry0.loss, jnp.int32(0)), carry0, xy0)
+        ts = jnp.arange(ep.n_ctrl)
+        ((_, loss, ovf), carry, _), (path, steps) = jax.lax.scan(control_step, c0, ts, unroll=ep.unroll)
+        metrics = E.finish(ep, jnp.concatenate([xy0[None], path]), carry._replace(loss=loss))
         return (metrics, ovf & DROPPED, steps) if record else (metrics, ovf & DROPPED)
 
     episode.com0 = com0

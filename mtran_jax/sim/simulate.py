@@ -69,9 +69,8 @@ class _Recording:
         self.force = np.zeros(T)
         self.com[0], self.path[0] = com0, com0[:2]
 
-    def store(self, t: int, mjm, d, ep: E.Episode, c: np.ndarray, valid: bool) -> None:
+    def store(self, t: int, mjm, d, ep: E.Episode, c: np.ndarray) -> None:
         self.com[t + 1] = c
-        self.path[t + 1] = c[:2] if valid else self.path[t]  # a failed individual's path stops
         self.qpos[t] = d.qpos
         self.rec["angles"][t] = d.qpos[ep.qadr]
         self.rec["velocity"][t] = d.qvel[ep.dadr]
@@ -106,6 +105,44 @@ def _substeps(mjm, d, ep: E.Episode, ctrl: Callable[[], np.ndarray], push, loss:
     return loss
 
 
+class _One:
+    """The control step's physics for one episode on MuJoCo C (``E.Physics``): state = (its MjData, the
+    loss so far); the CPG's output drives the motors, or with ``playback`` the position servo does."""
+
+    def __init__(self, mjm, ep: E.Episode, genome: Genome, rec: _Recording, state0, playback, push):
+        self.mjm, self.ep, self.genome, self.rec, self.state0 = mjm, ep, genome, rec, state0
+        self.playback, self.push, self.law = playback, push, servo(ep)
+
+    def sensed(self, state):
+        return state[0].qpos[self.ep.qadr][None].astype(np.float32)
+
+    def advance(self, state, ctrl, t):
+        (d, loss), ep = state, self.ep
+        out = np.asarray(ctrl[0], np.float64)
+        target = None if self.playback is None else self.playback[min(t, len(self.playback) - 1)]
+        law = self.law
+        drive = (lambda: out) if target is None else (lambda: law(target, d.qpos[ep.qadr], d.qvel[ep.dadr]))
+        before = d.time
+        loss = _substeps(self.mjm, d, ep, drive, self.push, loss)
+        return (d, loss), E.clock_kept(ep, before, d.time)
+
+    def body(self, state):
+        d = state[0]
+        return d.qpos, d.qvel, d.sensordata[self.ep.com_adr : self.ep.com_adr + 3][None].copy()
+
+    def keep(self, state, ctrl, carry, valid, t):
+        d, ep = state[0], self.ep
+        feed = jnp.matmul(self.genome.weights.astype(jnp.float32), carry.cpg[0, :, 0], precision="highest")
+        self.rec.rec["coupling"][t] = np.asarray(C.coupling(feed, ep.num))  # s1 of eq (3)
+        self.rec.rec["output"][t] = np.asarray(ctrl[0], np.float64)
+        self.rec.store(t, self.mjm, d, ep, d.sensordata[ep.com_adr : ep.com_adr + 3].copy())
+
+    def idle(self, state, valid):
+        if not valid[0]:  # a failed individual idles at the start state
+            mujoco.mj_setState(self.mjm, state[0], self.state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        return state
+
+
 def run(
     mjm: mujoco.MjModel,
     ep: E.Episode,
@@ -118,34 +155,19 @@ def run(
     set ``d.xfrc_applied`` each step. Without playback or push, its metrics are bitwise those of the
     cpu backend for the same genome."""
     d, state0 = start_state(mjm)
-    h, law, num, cpu = host(ep), servo(ep), ep.num, jax.devices("cpu")[0]
+    h, num, cpu = host(ep), ep.num, jax.devices("cpu")[0]
     if genome is None:
         genome = Genome(jnp.zeros((num, num), jnp.int8), jnp.zeros((num, 4), jnp.float32))
     g = jax.tree.map(lambda x: jnp.asarray(x)[None], genome)  # a batch of one, as the cpu backend steps it
+    rec = _Recording(mjm, ep, d.sensordata[ep.com_adr : ep.com_adr + 3])
+    physics = _One(mjm, ep, genome, rec, state0, playback, push)
+    state = (d, 0.0)
     with jax.default_device(cpu):
         carry = h.start(g)
-    rec = _Recording(mjm, ep, d.sensordata[ep.com_adr : ep.com_adr + 3])
-    loss, valid = 0.0, True
-    for t in range(ep.n_ctrl):
-        with jax.default_device(cpu):
-            carry, out = h.control(g, carry, d.qpos[ep.qadr][None].astype(np.float32), t)
-        out = np.asarray(out[0], np.float64)
-        valid = valid and bool(carry.valid[0])
-        feed = jnp.matmul(genome.weights.astype(jnp.float32), carry.cpg[0, :, 0], precision="highest")
-        rec.rec["coupling"][t] = np.asarray(C.coupling(feed, num))  # s1 of eq (3)
-        rec.rec["output"][t] = out
-        target = None if playback is None else playback[min(t, len(playback) - 1)]
-        ctrl = (lambda o=out: o) if target is None else (lambda x=target: law(x, d.qpos[ep.qadr], d.qvel[ep.dadr]))
-        before = d.time
-        loss = _substeps(mjm, d, ep, ctrl, push, loss)
-        c = d.sensordata[ep.com_adr : ep.com_adr + 3].copy()
-        valid = valid and bool(E.clock_kept(ep, before, d.time)) and bool(E.within_bounds(ep, d.qpos, d.qvel, c, np))
-        rec.store(t, mjm, d, ep, c, valid)
-        if not valid:  # a failed individual idles at the start state
-            mujoco.mj_setState(mjm, d, state0, mujoco.mjtState.mjSTATE_FULLPHYSICS)
-        carry = carry._replace(valid=jnp.asarray([valid]))
-    carry = carry._replace(loss=jnp.asarray([loss], jnp.float32), valid=jnp.asarray([valid]))
-    with jax.default_device(cpu):
+        for t in range(ep.n_ctrl):
+            carry, xy, state, _ = E.control_step(ep, physics, g, carry, rec.path[t][None], state, t, h.control, np)
+            rec.path[t + 1] = xy[0]
+        carry = carry._replace(loss=jnp.asarray([state[1]], jnp.float32), valid=jnp.asarray(carry.valid))
         metrics = jax.tree.map(lambda x: x[0], h.finish(jnp.asarray(rec.path[None], jnp.float32), carry))
     if playback is not None:  # no CPG drives the joints: the frequency of the joint motion instead
         half = rec.rec["angles"][ep.n_ctrl // 2 :]
