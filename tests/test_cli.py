@@ -9,6 +9,7 @@ import pytest
 from mtran_jax import cli
 from mtran_jax.cli import evolve as cli_evolve
 from mtran_jax.cli import simulate as cli_simulate
+from mtran_jax.errors import MtranError
 
 pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these out
 
@@ -431,7 +432,7 @@ def test_simulate_takes_a_run_folder_and_names_a_batch_s_best_seed(tmp_path, cap
     assert cli_simulate._read_genome_file(str(tmp_path / "seed_0")) == {"fitness": 1.5}  # a run folder: its best.json
     from mtran_jax.cli import fidelity
 
-    with pytest.raises(cli.MtranError, match="is a batch of 2 seeds"):  # the scripts' --best, the same rule
+    with pytest.raises(MtranError, match="is a batch of 2 seeds"):  # the scripts' --best, the same rule
         fidelity.load_genomes(tmp_path)
 
 
