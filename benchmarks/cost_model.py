@@ -19,7 +19,8 @@ import jax
 import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.cli import Parser, at_least, bench, script
-from mtran_jax.errors import MtranError, json_text, read_json
+from mtran_jax.errors import MtranError
+from mtran_jax.jsonfile import json_text, read_json
 from mtran_jax.model import episode, genome
 from mtran_jax.robot import mjcf, morphology
 

@@ -20,7 +20,7 @@ import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import settings
 from mtran_jax.cli import Parser, at_least, output_file, script
 from mtran_jax.cli.bench import host_info, setup
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 from mtran_jax.model import genome
 from mtran_jax.sim import backend
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mtran_jax.cli import Parser, output_file, script
-from mtran_jax.errors import read_json
+from mtran_jax.jsonfile import read_json
 
 
 def main(argv=None):

@@ -8,7 +8,8 @@ repeatability across processes and through a resume.
 from pathlib import Path
 
 from mtran_jax.cli import Parser, script
-from mtran_jax.errors import MtranError, json_text
+from mtran_jax.errors import MtranError
+from mtran_jax.jsonfile import json_text
 from mtran_jax.run.folder import read_history
 
 

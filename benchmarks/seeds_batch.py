@@ -18,7 +18,7 @@ import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, evolve
 from mtran_jax.cli import Parser, at_least, output_file, script
 from mtran_jax.cli.bench import host_info, run_settings
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 from mtran_jax.run import runner
 
 

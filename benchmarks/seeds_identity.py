@@ -13,7 +13,7 @@ import mtran_jax  # noqa: F401  (process defaults first)
 from mtran_jax import backends, evolve
 from mtran_jax.cli import Parser, output_file, script
 from mtran_jax.cli.bench import run_settings
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 from mtran_jax.run import runner
 
 FIELDS = ("best", "mean", "length", "width", "loss", "frequency")

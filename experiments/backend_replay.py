@@ -20,7 +20,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, settings
 from mtran_jax.cli import Parser, at_least, fidelity, script
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 
 
 def summary(r: dict) -> dict:

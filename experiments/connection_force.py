@@ -15,7 +15,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.cli import Parser, fidelity, script, settings_help
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 from mtran_jax.model import episode, gait
 from mtran_jax.robot import mjcf
 from mtran_jax.run import runner

@@ -18,7 +18,7 @@ import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.analysis import identify
 from mtran_jax.cli import Parser, at_least, script, seed
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 from mtran_jax.run import runner
 
 

@@ -24,7 +24,8 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, evolve, settings
 from mtran_jax.cli import Parser, parse_seeds, script, settings_help
-from mtran_jax.errors import MtranError, json_text
+from mtran_jax.errors import MtranError
+from mtran_jax.jsonfile import json_text
 from mtran_jax.model import genome
 from mtran_jax.run import runner
 

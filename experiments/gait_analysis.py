@@ -23,7 +23,8 @@ import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.analysis.playback import compare, setup
 from mtran_jax.cli import Parser, fidelity, script
-from mtran_jax.errors import MtranError, json_text
+from mtran_jax.errors import MtranError
+from mtran_jax.jsonfile import json_text
 from mtran_jax.model import gait as analysis
 from mtran_jax.robot import morphology
 from mtran_jax.run import runner

@@ -22,7 +22,7 @@ except ImportError:
 
 from mtran_jax import backends
 from mtran_jax.cli import Parser, script
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 
 VARIANTS = {  # name: settings changed
     "table_iii": [],  # ω0 0.5π, Ts 1.9 (the defaults)

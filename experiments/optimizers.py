@@ -17,7 +17,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, evolve, settings
 from mtran_jax.cli import Parser, output_file, parse_seeds, script
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 from mtran_jax.optim import es
 from mtran_jax.run import folder as runfolder
 from mtran_jax.run import runner

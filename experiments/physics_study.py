@@ -22,7 +22,7 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.cli import Parser, at_least, fidelity, script
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 from mtran_jax.model.genome import Genome
 from mtran_jax.robot import morphology
 from mtran_jax.run import runner, runs

@@ -14,7 +14,7 @@ import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.analysis import robustness
 from mtran_jax.cli import Parser, output_file, script
-from mtran_jax.errors import json_text, read_json
+from mtran_jax.jsonfile import json_text, read_json
 from mtran_jax.model import episode, genome
 from mtran_jax.robot import mjcf, morphology
 from mtran_jax.run import runner

@@ -19,7 +19,8 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.cli import Parser, at_least, fidelity, script
-from mtran_jax.errors import MtranError, json_text
+from mtran_jax.errors import MtranError
+from mtran_jax.jsonfile import json_text
 from mtran_jax.model import episode, gait
 from mtran_jax.robot import mjcf
 from mtran_jax.run import runner

@@ -18,7 +18,7 @@ import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.analysis.playback import compare, setup, widest_joint
 from mtran_jax.cli import Parser, fidelity, script
-from mtran_jax.errors import json_text
+from mtran_jax.jsonfile import json_text
 from mtran_jax.run import runner
 from mtran_jax.sim import simulate
 

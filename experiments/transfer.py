@@ -26,7 +26,8 @@ import numpy as np
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, settings
 from mtran_jax.cli import Parser, at_least, fidelity, parse_seeds, script
-from mtran_jax.errors import MtranError, json_text
+from mtran_jax.errors import MtranError
+from mtran_jax.jsonfile import json_text
 from mtran_jax.model import episode, genome
 from mtran_jax.robot import mjcf, morphology
 from mtran_jax.run import runner

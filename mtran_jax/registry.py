@@ -8,7 +8,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .errors import MtranError, decode_json, read_json
+from .errors import MtranError
+from .jsonfile import decode_json, read_json
 
 
 class Registry:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import settings
-from ..errors import json_text
+from ..jsonfile import json_text
 from ..model import episode
 from ..model import gait as analysis
 from ..robot import mjcf, morphology

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import WriteError, json_text
+from ..errors import WriteError
+from ..jsonfile import json_text
 from ..model import episode, genome
 from ..model import gait as analysis
 from ..robot import mjcf

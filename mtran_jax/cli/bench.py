@@ -32,7 +32,8 @@ import mujoco
 import numpy as np
 
 from .. import _env, settings
-from ..errors import MtranError, json_text
+from ..errors import MtranError
+from ..jsonfile import json_text
 from ..model import episode, genome
 from ..robot import mjcf, morphology
 from ..run import runner

@@ -9,7 +9,8 @@ import sys
 from pathlib import Path
 
 from .. import _env, backends
-from ..errors import MtranError, read_json
+from ..errors import MtranError
+from ..jsonfile import read_json
 from ..settings import CHOICES
 from .options import DEFAULT_JOB, _set_keys, common, settings_from
 from .parser import at_least, optimizer_name, parse_seeds, seed

@@ -14,7 +14,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..errors import MtranError, read_json
+from ..errors import MtranError
+from ..jsonfile import read_json
 from ..model import episode, genome
 from ..robot import mjcf, morphology
 from ..run import folder, runner

@@ -6,7 +6,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from ..errors import MtranError, json_text, read_json
+from ..errors import MtranError
+from ..jsonfile import json_text, read_json
 from .options import settings_from
 
 

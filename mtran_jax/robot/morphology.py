@@ -370,7 +370,7 @@ def layout(config: str | Path | dict | Morphology) -> tuple:
 
 def read(config: str | Path | dict | Morphology) -> dict:
     """The decoded JSON of a preset (by name: shipped or registered) or a configuration file (by path),
-    through the one reader (``errors.read_json``: UTF-8, size and depth limits); decoded data or a
+    through the one reader (``jsonfile.read_json``: UTF-8, size and depth limits); decoded data or a
     Morphology as they are."""
     if isinstance(config, Morphology):
         return config.to_data()

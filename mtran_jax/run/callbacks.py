@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MtranError, json_text
+from ..errors import MtranError
+from ..jsonfile import json_text
 from . import distributed
 from . import folder as runfolder
 from .loop import Loop

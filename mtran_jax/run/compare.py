@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import MtranError, json_text, read_json
+from ..errors import MtranError
+from ..jsonfile import json_text, read_json
 from .folder import read_history
 
 

@@ -11,7 +11,8 @@ import shutil
 import socket
 from pathlib import Path
 
-from ..errors import MtranError, WriteError, decode_json, read_bytes, read_json
+from ..errors import MtranError, WriteError
+from ..jsonfile import decode_json, read_bytes, read_json
 
 RUN_FILES = ("config.json", "metrics.jsonl", "best.json", "fitness.png", "gait.png", "playback.csv")
 RUN_FILES += ("best_gait.mp4", "best_gait.gif")
@@ -48,7 +49,7 @@ def read_history(f: Path) -> list[dict]:
             row = json.loads(line)
         except (ValueError, RecursionError):
             raise MtranError(f"{f}: line {k} is not JSON") from None
-        if isinstance(row, dict):  # null: a term no valid individual had (``errors.json_text``)
+        if isinstance(row, dict):  # null: a term no valid individual had (``jsonfile.json_text``)
             row = {key: float("nan") if v is None and key in UNDEFINED_KEYS else v for key, v in row.items()}
         number = lambda v: isinstance(v, int | float) and not isinstance(v, bool)  # noqa: E731
         missing = [key for key in HISTORY_KEYS if not (isinstance(row, dict) and number(row.get(key)))]

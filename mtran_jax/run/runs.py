@@ -13,7 +13,8 @@ from typing import Any
 import numpy as np
 
 from .. import settings as S
-from ..errors import MtranError, read_json
+from ..errors import MtranError
+from ..jsonfile import read_json
 from ..model.genome import Genome
 from ..optim import optimizers
 from ..robot import morphology

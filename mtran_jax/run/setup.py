@@ -14,7 +14,8 @@ import mujoco
 
 from .. import _env, backends
 from .. import settings as S
-from ..errors import MtranError, read_json
+from ..errors import MtranError
+from ..jsonfile import read_json
 from ..optim import optimizers
 from ..robot import morphology, tree
 from ..sim import memory
