@@ -1,14 +1,14 @@
 """Process defaults that must be set before jax or mujoco are imported.
 
-- XLA's CPU fusion emitters make MJX about 100x slower on the CPU; we turn them off
+- XLA's CPU fusion emitters make MJX far slower on the CPU (docs/design.md); we turn them off
   when the user has not set XLA_FLAGS (the flag only affects the CPU backend;
   jaxlib >= 0.11 no longer knows it).
 - XLA's GPU scatter-adds are not bit-repeatable, and contact dynamics amplify the last-bit
-  differences (150 episodes of (a) evaluated twice on an H100 differed in 116 fitness values, by up
-  to 0.54): we add ``--xla_gpu_deterministic_ops=true`` (same seed, same result on the mjx backend; it
-  costs speed, see docs/benchmarks) unless MTRAN_DETERMINISTIC=0. It changes nothing on the CPU and
-  does not reach Warp's kernels. ``mtran`` decides it per command before JAX starts
-  (``set_deterministic``): on for ``--deterministic`` and the mjx backend, off for warp.
+  differences (docs/design.md says by how much): we add ``--xla_gpu_deterministic_ops=true`` (same
+  seed, same result on the mjx backend; it costs speed, see docs/benchmarks) unless
+  MTRAN_DETERMINISTIC=0. It changes nothing on the CPU and does not reach Warp's kernels. ``mtran``
+  decides it per command before JAX starts (``set_deterministic``): on for ``--deterministic`` and the
+  mjx backend, off for warp.
 - Headless rendering through EGL where libEGL exists, unless MUJOCO_GL is set; a MUJOCO_GL the
   user set that names no renderer ends a script's top-level ``import mujoco`` in one line, exit 2.
 - ``mtran evolve`` keeps JAX's compiled programs on disk (``compilation_cache``), so a second run of

@@ -72,7 +72,7 @@ def device_bytes() -> int | None:
 
 def check_device(mjm, cfg: Settings, runs: int, optimizer: str, backend: str) -> None:
     """Refuse a batch whose MJX state would not fit in the GPU's memory: twice the bytes of one world's
-    MJX data per individual (measured peaks: 1.08x for mjx, 1.6x for warp on (a) at 16,384)."""
+    MJX data per individual, above the peaks of both mjx and warp (docs/benchmarks.md)."""
     have = device_bytes()
     if have is None:
         return

@@ -77,7 +77,7 @@ def warp_sizes(mjm: mujoco.MjModel, contacts: int = 0, rows: int = 0) -> Sizes:
 
 def initial_data(mjm: mujoco.MjModel, mx, impl: str = "jax", nworld: int = 1, sizes: Sizes | None = None):
     """The episode's start state: the 'init' keyframe after one forward pass (jitted: eagerly,
-    ``mjx.forward`` would dispatch some 900 small programs in every process)."""
+    ``mjx.forward`` would dispatch hundreds of small programs in every process)."""
     dev = jax.local_devices()[0]
     if impl == "warp":
         sizes = sizes or warp_sizes(mjm)
