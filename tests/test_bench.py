@@ -204,3 +204,19 @@ def test_device_script_logs_each_steps_exit_code_and_caps_its_limit_by_the_deadl
     last, call = int(steps[-1].split()[-2]), int(out.stdout.split("call:")[1].split()[0])
     assert 1 <= last <= 19 and call <= 21  # the last step's limit: what the call's deadline left, not its own 99
     assert "call:" in out.stdout and (out_dir / "host.txt").exists()
+
+
+def test_generation_profile_times_each_part_on_the_cpu_backend(tmp_path):
+    """Each part of a generation timed at the run's shape: the evaluation, the GA, the step, the run loop
+    (the physics floor is mjx's and warp's only); the loop's generation holds its step."""
+    from benchmarks import generation_profile
+
+    out = tmp_path / "p.json"
+    args = ["--config", "two_module", "--population", "4", "--seconds", "0.15", "--backend", "cpu"]
+    generation_profile.main([*args, "--repeats", "2", "--out", str(out)])
+    d = json.loads(out.read_text())
+    assert set(d["parts"]) == {"evaluate", "ga", "step", "loop"} and d["backend"] == "cpu"
+    assert all(p["steady_s"] > 0 and len(p["runs_s"]) == 2 for p in d["parts"].values())
+    assert len(d["parts"]["loop"]["step_s"]) == 2  # the generations after the first, each timed by the run
+    assert d["parts"]["loop"]["steady_s"] >= min(d["parts"]["loop"]["step_s"])
+    assert d["physics_steps_per_generation"] == 4 * 10 * 3  # 0.15 s of 15 ms steps, 3 physics steps each
