@@ -8,7 +8,7 @@ single-episode simulation follow these rules, so they simulate the same episode:
   built on, starts every call cold and hands no warm start back, so all backends do); ``n_sub``
   physics steps follow with the voltage held;
 - loss: each physics step adds sum |actuator force * joint velocity| * dt, the force read from the
-  ``actuatorfrc`` sensors (the motor law is written once, in the MJCF), the velocity that of the
+  ``actuatorfrc`` sensors (the motor law of ``robot.motor``, in the MJCF), the velocity that of the
   step's start (``power``);
 - validity (``control``, ``control_step``): finite CPG and body state, COM under the height limit, root
   under the speed limit, and on MuJoCo C no reset (``clock_kept``: MuJoCo C resets a simulation whose

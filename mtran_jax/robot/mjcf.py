@@ -17,6 +17,7 @@ import numpy as np
 
 from ..errors import ConfigurationError
 from ..settings import Settings, defaults, typed
+from . import motor
 from .morphology import Morphology
 from .tree import adjacency, check_depth, poses, quat, relative, spanning_tree, tree_root
 
@@ -168,10 +169,10 @@ def _terrain(cfg: Settings) -> list[str]:
 
 def _parts(morph: Morphology, w: _Writer, mot, root: int, connection_sensors: bool) -> tuple[list, list, list, list]:
     """(actuators, contact excludes, loop welds, sensors) as MJCF lines."""
-    ts, w0, lim = mot.stall_torque, mot.no_load_speed, mot.ctrl_limit
+    (gain, bias), lim = motor.actuator(mot.stall_torque, mot.no_load_speed), mot.ctrl_limit
     actuators = [
-        f'    <general name="{jn}" joint="{jn}" gaintype="fixed" gainprm="{ts:.6g}" biastype="affine" '
-        f'biasprm="0 0 {-ts / w0:.9g}" ctrllimited="true" ctrlrange="{-lim:.6g} {lim:.6g}"/>'
+        f'    <general name="{jn}" joint="{jn}" gaintype="fixed" gainprm="{gain:.6g}" biastype="affine" '
+        f'biasprm="0 0 {bias:.9g}" ctrllimited="true" ctrlrange="{-lim:.6g} {lim:.6g}"/>'
         for jn in morph.joint_names()
     ]
     excludes = [

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..model import fitness
 from ..model.fitness import Metrics
+from ..robot import motor
 
 SALT = 0x5EED  # folds the run's key into a stream apart from the optimizer's own draws
 
@@ -133,17 +134,16 @@ def subtrees(mjm: mujoco.MjModel) -> np.ndarray:
 
 def model_fields(world: World, nominal: dict, subtree: np.ndarray, xp=jnp) -> dict:
     """The model fields of a world from the nominal ones (``FIELDS`` of an MJX Model or an MjModel):
-    friction, mass, inertia, subtree masses, and the motor law tau = stall (u - omega / speed) as
-    gain and bias."""
-    stall, speed, mass = world.stall, world.speed, nominal["body_mass"] * world.mass
-    gain, bias = nominal["actuator_gainprm"], nominal["actuator_biasprm"]
+    friction, mass, inertia, subtree masses, and the motor law's gain and bias (``robot.motor``)."""
+    mass = nominal["body_mass"] * world.mass
+    gain, bias = motor.perturbed(nominal["actuator_gainprm"], nominal["actuator_biasprm"], world.stall, world.speed, xp)
     return {
         "geom_friction": nominal["geom_friction"] * world.friction,
         "body_mass": mass,
         "body_inertia": nominal["body_inertia"] * world.mass[:, None],
         "body_subtreemass": xp.asarray(subtree, mass.dtype) @ mass,
-        "actuator_gainprm": gain * xp.where(xp.arange(gain.shape[-1]) == 0, stall, 1.0),
-        "actuator_biasprm": bias * xp.where(xp.arange(bias.shape[-1]) == 2, stall / speed, 1.0),
+        "actuator_gainprm": gain,
+        "actuator_biasprm": bias,
     }
 
 
