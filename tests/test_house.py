@@ -23,7 +23,7 @@ def modules() -> dict[str, Path]:
 
 def imports(name: str, path: Path, known: set[str]) -> set[str]:
     """The package's modules ``name`` imports, at any depth of its code (lazy imports count)."""
-    package = name.split(".")[:-1] if not name.endswith("__init__") else name.split(".")[:-1]
+    package = name.split(".")[:-1]  # an __init__ module too: its package is the name less "__init__"
     out = set()
     for node in ast.walk(ast.parse(path.read_text())):
         if not isinstance(node, ast.ImportFrom) or node.level == 0:

@@ -15,12 +15,6 @@ def actuator(stall_torque: float, no_load_speed: float) -> tuple[float, float]:
     return stall_torque, -stall_torque / no_load_speed
 
 
-def torque(u, omega, stall_torque: float, no_load_speed: float):
-    """The law itself: the torque at voltage ``u`` and joint velocity ``omega``."""
-    gain, bias = actuator(stall_torque, no_load_speed)
-    return gain * u + bias * omega
-
-
 def perturbed(gainprm, biasprm, stall, speed, xp=np):
     """An actuator's (gainprm, biasprm) with its stall torque scaled by ``stall`` and its no-load speed
     by ``speed``: the gain by ``stall``, the velocity bias by ``stall / speed``."""
