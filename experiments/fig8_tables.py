@@ -19,6 +19,7 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import jax
 import numpy as np
 
 import mtran_jax  # noqa: F401
@@ -112,7 +113,7 @@ def main(argv=None):
         best_run = int(np.argmax([b["fitness"] for b in r.best]))
         found = max(r.history[best_run], key=lambda h: h["best"])
         label, hz, cms = CONFIGS[name]
-        g = genome.Genome(*(np.asarray(x) for x in r.best[best_run]["genome"]))
+        g = jax.tree.map(np.asarray, r.best[best_run]["genome"])
         doc = {
             "configuration": name,
             "seed": seeds[best_run],

@@ -1,16 +1,20 @@
 """The transfer gap: do gaits evolved in one world walk in others, and on other backends?
 
-For each configuration and each replica count K (``fitness.replicas``), a batch of seeds evolves
+For each configuration, each replica count K (``fitness.replicas``) and each CPG model (``--sensory``: the
+paper's, ``none``, or one that feels its blocks, ``sensory.inputs``), a batch of seeds evolves
 (K = 1: one unperturbed episode per genome, the paper's rule; K > 1: the K perturbed worlds of
 ``mtran_jax.sim.worlds`` per genome, scored by ``--stat``); each seed's best gait is then evaluated on every
 backend of ``--eval-backends``, unperturbed and on ``--worlds`` fresh perturbed worlds (a key no run
 drew from). Reported per gait and backend: the unperturbed fitness, the median / q25 / min fitness over
 the fresh worlds and their ratio to the unperturbed fitness on the same backend ("keeps") and on the
-backend the gait evolved on ("keeps_own"), speed median and spread; per run the cost of a generation.
+backend the gait evolved on ("keeps_own"), speed median and spread, the chaos spread on the cpu backend
+(``robustness.chaos`` copies, initial states scaled by 1 +- ``robustness.chaos_scale``); per run the cost of
+a generation.
 ``--best`` adds shipped gaits (K as evolved: 1; ``--best-backend`` names where they evolved).
 
   python experiments/transfer.py --out runs/transfer --configs four_legged wheel thread --replicas 1 8
   python experiments/transfer.py --out runs/transfer --population 20 --generations 5 --seconds 3   # reduced
+  python experiments/transfer.py --out runs/robust --configs wheel --replicas 1 8 --sensory none attitude
   python experiments/transfer.py --out runs/transfer --best mtran_jax/gaits/wheel_calibrated_best.json --generations 0
 """
 
@@ -25,6 +29,7 @@ import numpy as np
 
 import mtran_jax  # noqa: F401
 from mtran_jax import backends, settings
+from mtran_jax.analysis import robustness
 from mtran_jax.cli import Parser, at_least, fidelity, parse_seeds, script
 from mtran_jax.errors import MtranError
 from mtran_jax.jsonfile import json_text
@@ -55,11 +60,20 @@ class Judge:
             mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
             ep = episode.make_episode(mjm, morph, cfg)
             sims = {n: runner.make_backend(n, mjm, ep, sizes=runner.pool_sizes(n, mjm, cfg)) for n in self.names}
-            self.made[key] = (fresh_worlds(cfg, mjm, ep, self.count), sims)
+            self.made[key] = (fresh_worlds(cfg, mjm, ep, self.count), sims, mjm, ep)
         return self.made[key]
 
+    def chaos(self, morph, cfg, g: genome.Genome, seed: int) -> dict | None:
+        """The gait's chaos spread on the cpu backend (``analysis.robustness``, no fresh worlds)."""
+        _, sims, mjm, ep = self.physics(morph, cfg)
+        if "cpu" not in sims:
+            return None
+        probe = settings.override(cfg, {"robustness.worlds": 0})
+        rec = robustness.judge(sims["cpu"], jax.tree.map(lambda x: np.asarray(x)[None], g), [seed], probe, mjm, ep)
+        return None if not rec else rec[0].get("chaos")
+
     def __call__(self, morph, cfg, g: genome.Genome) -> dict:
-        w, sims = self.physics(morph, cfg)
+        w, sims, _, _ = self.physics(morph, cfg)
         many = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (self.count,) + x.shape), g)
         out = {}
         for name, sim in sims.items():
@@ -80,14 +94,14 @@ class Judge:
         return out
 
     def close(self) -> None:
-        for _, sims in self.made.values():
+        for _, sims, _, _ in self.made.values():
             for sim in sims.values():
                 sim.close()
 
 
-def evolved(config: str, k: int, args, base) -> list[dict]:
-    """The seeds' runs of ``config`` at K = ``k`` (continued where a folder holds them): per seed, the
-    best gait and the cost per generation."""
+def evolved(config: str, k: int, inputs: str, args, base) -> list[dict]:
+    """The seeds' runs of ``config`` at K = ``k`` with the CPG model ``inputs`` (continued where a folder
+    holds them): per seed, the best gait and the cost per generation."""
     cfg = settings.override(
         base,
         {
@@ -96,9 +110,10 @@ def evolved(config: str, k: int, args, base) -> list[dict]:
             "episode.seconds": args.seconds,
             "fitness.replicas": k,
             "fitness.replica_stat": args.stat,
+            "sensory.inputs": inputs,
         },
     )
-    folder = args.out / config / f"K{k}"
+    folder = args.out / config / (f"K{k}" if inputs == "none" else f"K{k}_{inputs}")
     seeds = parse_seeds(args.seeds)
     if (folder / "config.json").exists():
         r = runner.evolve(resume=folder, cfg=cfg, seeds=seeds, outputs=False)
@@ -112,11 +127,12 @@ def evolved(config: str, k: int, args, base) -> list[dict]:
             {
                 "configuration": config,
                 "replicas": k,
+                "sensory": inputs,
                 "seed": s,
                 "fitness_evolved": best["fitness"],
                 "seconds_per_generation": float(np.median(per)),
                 "evolved_on": json.loads((folder / "config.json").read_text())["backend"],
-                "genome": genome.Genome(*(np.asarray(x) for x in best["genome"])),
+                "genome": jax.tree.map(np.asarray, best["genome"]),
                 "cfg": cfg,
             }
         )
@@ -134,11 +150,11 @@ def with_own(judged: dict, own: str | None) -> dict:
 
 def table(rows: list[dict], names: list[str]) -> str:
     head = (
-        "| gait | K | s/gen | "
+        "| gait | K | inputs | s/gen | chaos | "
         + " | ".join(f"{b}: fitness, worlds median (keeps; of the evolving backend's), speed cm/s" for b in names)
         + " |"
     )
-    lines = [head, "|" + "---|" * (3 + len(names))]
+    lines = [head, "|" + "---|" * (5 + len(names))]
     for r in rows:
         cells = []
         for b in names:
@@ -148,7 +164,9 @@ def table(rows: list[dict], names: list[str]) -> str:
             lo, hi = j["worlds_speed_cm_s_iqr"]
             cells.append(f"{j['fitness']:.1f}, {j['worlds_fitness_median']:.1f} ({keeps}{own}), {lo:.1f}-{hi:.1f}")
         cost = "-" if r.get("seconds_per_generation") is None else f"{r['seconds_per_generation']:.2f}"
-        lines.append(f"| {r['gait']} | {r['replicas']} | {cost} | " + " | ".join(cells) + " |")
+        chaos = "-" if not (r.get("chaos") or {}).get("spread") else f"{100 * r['chaos']['spread']:.2g}%"
+        inputs = r.get("sensory", "none")
+        lines.append(f"| {r['gait']} | {r['replicas']} | {inputs} | {cost} | {chaos} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -158,6 +176,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--configs", nargs="+", default=["four_legged", "wheel", "thread"])
     ap.add_argument("--replicas", nargs="+", type=at_least(1), default=[1, 8])
     ap.add_argument("--stat", default="mean", choices=settings.CHOICES["fitness.replica_stat"])
+    ap.add_argument("--sensory", nargs="+", default=["none"], choices=settings.CHOICES["sensory.inputs"])
     ap.add_argument("--seeds", default="0")
     ap.add_argument("--population", type=int, default=150)
     ap.add_argument("--generations", type=at_least(0), default=150, help="0: evaluate --best gaits only")
@@ -199,18 +218,23 @@ def main(argv=None) -> dict:
         )
         g1 = jax.tree.map(lambda x: np.asarray(x[0]), g)
         judged = with_own(judge(morph, cfg, g1), args.best_backend)
-        rows.append({"gait": str(path), "replicas": 1, "evolved_on": args.best_backend, "judged": judged})
+        row = {"gait": str(path), "replicas": 1, "sensory": cfg["sensory"]["inputs"], "evolved_on": args.best_backend}
+        rows.append(row | {"chaos": judge.chaos(morph, cfg, g1, 0), "judged": judged})
         doc = save()
     for config in args.configs if args.generations > 0 else []:
-        for k in args.replicas:
-            for r in evolved(config, k, args, base):
-                judged = with_own(judge(morphology.load(config), r["cfg"], r["genome"]), r["evolved_on"])
-                row = {
-                    "gait": f"{config} seed {r['seed']}",
-                    **{x: r[x] for x in ("replicas", "seed", "fitness_evolved", "evolved_on")},
-                }
-                rows.append(row | {"seconds_per_generation": r["seconds_per_generation"], "judged": judged})
-                doc = save()
+        for inputs in args.sensory:
+            for k in args.replicas:
+                for r in evolved(config, k, inputs, args, base):
+                    morph = morphology.load(config)
+                    judged = with_own(judge(morph, r["cfg"], r["genome"]), r["evolved_on"])
+                    row = {
+                        "gait": f"{config} seed {r['seed']}",
+                        **{x: r[x] for x in ("replicas", "sensory", "seed", "fitness_evolved", "evolved_on")},
+                        "genome": genome.to_json(r["genome"]),
+                        "chaos": judge.chaos(morph, r["cfg"], r["genome"], r["seed"]),
+                    }
+                    rows.append(row | {"seconds_per_generation": r["seconds_per_generation"], "judged": judged})
+                    doc = save()
     judge.close()
     print(table(rows, names))
     return doc

@@ -19,6 +19,7 @@ from typing import Any
 
 from .backends import CHOICES as BACKENDS
 from .errors import MtranError
+from .ranges import MAGNITUDE, RANGES
 from .registry import Registry
 
 Settings = dict[str, dict[str, Any]]
@@ -37,7 +38,9 @@ CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
     "run.optimizer": ("ga", "es"),  # or evosax:NAME (any evosax strategy, the evosax extra)
     "run.backend": BACKENDS,
     "fitness.replica_stat": ("mean", "min", "q10", "q25", "q50", "q75"),  # over the replicas' fitness
+    "sensory.inputs": ("none", "attitude", "gyro", "attitude_gyro"),  # what each CPG feels of its block
 }
+SENSOR_AXES = 3  # each input is a 3-axis reading in the block's frame
 
 
 def defaults() -> Settings:
@@ -211,102 +214,6 @@ def load(path: str | Path | None = None, saved: Settings | None = None, source: 
         raise MtranError(f"{source}: {e}" if source else str(e)) from None
 
 
-_POSITIVE = (lambda v: v > 0, "must be positive")
-_ANY = (lambda v: True, "")  # only the magnitude every number setting has
-_NOT_NEGATIVE = (lambda v: v >= 0, "must not be negative")
-
-
-def _at_least(n: int, why: str = "") -> tuple:
-    return (lambda v: v >= n, f"must be at least {n}{why}")
-
-
-def _unit(lo_open: bool = False, hi_open: bool = False) -> tuple:
-    text = f"must be in {'(' if lo_open else '['}0, 1{')' if hi_open else ']'}"
-    return (lambda v: (v > 0 if lo_open else v >= 0) and (v < 1 if hi_open else v <= 1), text)
-
-
-# the range of every numeric setting that has one: key -> (test, what the test asks)
-RANGES = {
-    "ga.population": _at_least(4),
-    "es.population": _at_least(3, " (the mean and one antithetic pair)"),
-    "evosax.population": _at_least(2),
-    "evosax.std_init": _POSITIVE,
-    "robustness.worlds": (lambda v: 0 <= v <= 1024, "must be in [0, 1024] (0: no fresh worlds)"),
-    "robustness.chaos": (lambda v: 0 <= v <= 1024, "must be in [0, 1024] (0: no chaos probe)"),
-    "robustness.chaos_scale": (lambda v: 0 < v <= 1e-2, "must be in (0, 0.01]"),
-    "ga.s_rate": _unit(lo_open=True, hi_open=True),
-    "ga.m_rate": _unit(),
-    "ga.weight_mutation": _unit(),
-    "ga.init_sigma": _NOT_NEGATIVE,
-    "ga.crossover_points": _at_least(1),
-    "ga.generations": _at_least(1),
-    "ga.stop_window": _at_least(2),
-    "ga.stop_tolerance": _NOT_NEGATIVE,
-    "physics.timestep": _POSITIVE,
-    "episode.seconds": _POSITIVE,
-    "episode.control_dt": _POSITIVE,
-    "cpg.tau": _POSITIVE,
-    "cpg.tau_prime": _POSITIVE,
-    "motor.no_load_speed": _POSITIVE,
-    "motor.armature": _NOT_NEGATIVE,
-    "motor.stall_torque": _POSITIVE,
-    "motor.ctrl_limit": _POSITIVE,
-    "motor.servo_kp": _NOT_NEGATIVE,
-    "motor.servo_kd": _NOT_NEGATIVE,
-    "motor.damping": _NOT_NEGATIVE,
-    "motor.frictionloss": _NOT_NEGATIVE,
-    "module.pitch": _POSITIVE,
-    "module.mass_active": _POSITIVE,
-    "module.mass_passive": _POSITIVE,
-    "module.mass_link": _POSITIVE,
-    "physics.friction": _NOT_NEGATIVE,
-    "physics.terrain_seed": _NOT_NEGATIVE,
-    "physics.iterations": _at_least(1),
-    "physics.ls_iterations": _at_least(1),
-    "physics.unroll": _at_least(1),
-    "physics.contacts": (lambda v: v >= 0, "must not be negative (0: from the structure)"),
-    "physics.rows": (lambda v: v >= 0, "must not be negative (0: from the structure)"),
-    "episode.com_height_limit": _POSITIVE,
-    "episode.speed_limit": _POSITIVE,
-    "es.sigma": _POSITIVE,
-    "es.learning_rate": _POSITIVE,
-    "undx.alpha": _NOT_NEGATIVE,
-    "undx.beta": _NOT_NEGATIVE,
-    "run.keep_checkpoints": _at_least(1, " (a run resumes from one)"),
-    "run.runs": _at_least(1),
-    "run.checkpoint_every": _at_least(1),
-    "run.devices": (lambda v: v >= 0, "must not be negative (0: all local devices)"),
-    "island.interval": (lambda v: v >= 0, "must not be negative (0: no migration)"),
-    "island.migrants": _NOT_NEGATIVE,
-    "fitness.replicas": (lambda v: 1 <= v <= 1024, "must be in [1, 1024] (1: one unperturbed episode)"),
-    "perturb.joint_deg": (lambda v: 0 <= v <= 45, "must be in [0, 45] degrees"),
-    "perturb.friction": _unit(hi_open=True),
-    "perturb.mass": _unit(hi_open=True),
-    "perturb.stall_torque": _unit(hi_open=True),
-    "perturb.no_load_speed": _unit(hi_open=True),
-    "perturb.push_force": (lambda v: 0 <= v <= 1000, "must be in [0, 1000] N"),
-    "perturb.push_seconds": _NOT_NEGATIVE,
-    "cpg.beta": _NOT_NEGATIVE,
-    "cpg.a": (lambda v: v >= 0, "must not be negative (the weights give the coupling its sign)"),
-    "cpg.m1": _NOT_NEGATIVE,
-    "cpg.m2": _NOT_NEGATIVE,
-    "cpg.k": _ANY,  # eq. (6)'s gain: a negative one feeds the angle back the other way
-    "cpg.w0": _NOT_NEGATIVE,
-    "cpg.u_e": _ANY,
-    "cpg.u_min": _ANY,  # u_min < u_max, v_min < v_max: ``_relations``
-    "cpg.u_max": _ANY,
-    "cpg.v_min": _ANY,
-    "cpg.v_max": _ANY,
-    "module.shrink": _ANY,  # 0 <= shrink < pitch / 4: ``_relations``
-    "fitness.a": _ANY,  # eq. (7)'s weights: a user may score another way
-    "fitness.b": _ANY,
-    "fitness.c": _ANY,
-    "es.weight_scale": _NOT_NEGATIVE,
-    "run.seed": _ANY,  # |seed| < 2^31 as every integer setting
-}
-MAGNITUDE = 1e12  # every number setting: far past any meaningful value, far inside float32 (3e38)
-
-
 def _relations(tree: Settings) -> list[tuple[bool, str, str]]:
     """Rules between settings: (holds, key, what it asks)."""
     ga, ep, dt = tree["ga"], tree["episode"], tree["physics"]["timestep"]
@@ -393,6 +300,12 @@ def survivors(tree: Settings) -> int:
 def substeps(tree: Settings) -> int:
     """Physics steps per 15 ms control step."""
     return int(round(tree["episode"]["control_dt"] / tree["physics"]["timestep"]))
+
+
+def sensor_inputs(tree: Settings) -> tuple[str, ...]:
+    """The body signals each CPG feels (``sensory.inputs``): () for the paper's CPG."""
+    inputs = tree["sensory"]["inputs"]
+    return () if inputs == "none" else tuple(inputs.split("_"))
 
 
 def control_steps(tree: Settings) -> int:

@@ -282,15 +282,18 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
     args += ["--generations", "1", "--seconds", "0.3", "--worlds", "3", "--eval-backends", "cpu", "--backend", "cpu"]
     from mtran_jax import errors
 
-    doc = transfer.main([*args, "--best", str(GAITS / "thread.json")])
+    doc = transfer.main([*args, "--best", str(GAITS / "thread.json"), "--sensory", "none", "attitude"])
     rows = doc["rows"]
-    assert [(r["gait"].split()[0], r["replicas"]) for r in rows[1:]] == [("two_module", 1), ("two_module", 2)]
+    cells = [(r["gait"].split()[0], r["replicas"], r["sensory"]) for r in rows[1:]]
+    assert cells == [("two_module", k, s) for s in ("none", "attitude") for k in (1, 2)]
+    assert len(rows[3]["genome"]["sensor"][0]) == 3 and "sensor" not in rows[1]["genome"]
+    assert all(r["chaos"]["draws"] == 4 for r in rows) and "| attitude |" in (tmp_path / "transfer.md").read_text()
     for r in rows:
         j = r["judged"]["cpu"]
         assert j["worlds_valid"] == 3 and j["worlds_fitness_min"] <= j["worlds_fitness_median"]
     assert rows[2]["seconds_per_generation"] > 0 and (tmp_path / "transfer.md").exists()
     with pytest.raises(errors.MtranError, match="other values of seeds"):  # its runs are of seed 0, not 0-1
-        transfer.main([*args, "--seeds", "0-1"])
+        transfer.main([*args, "--seeds", "0-1", "--sensory", "none"])
     assert rows[0]["judged"]["cpu"]["keeps_own"] is None  # where the shipped gait evolved was not given
     assert rows[1]["evolved_on"] == "cpu" and rows[1]["judged"]["cpu"]["keeps_own"] == rows[1]["judged"]["cpu"]["keeps"]
     judged = {

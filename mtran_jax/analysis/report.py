@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from ..errors import WriteError
@@ -12,7 +13,7 @@ from ..jsonfile import json_text
 from ..model import episode, genome
 from ..model import gait as analysis
 from ..robot import mjcf
-from ..settings import typed
+from ..settings import sensor_inputs, typed
 from ..sim import simulate
 
 
@@ -34,6 +35,21 @@ def write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool
         raise WriteError(f"{e.filename or out}: cannot write the report ({e.strerror or e})") from None
 
 
+def _sensory(cfg) -> dict | None:
+    """What hardware needs to feel as the gait did: the inputs, their gains and the sensor weights' columns
+    (``genome.sensor``, in CPG order); None for the paper's CPG."""
+    inputs = sensor_inputs(cfg)
+    if not inputs:
+        return None
+    s = typed(cfg).sensory
+    return {
+        "inputs": list(inputs),
+        "gains": {i: getattr(s, f"{i}_gain") for i in inputs},
+        "columns": [f"{i}_{a}" for i in inputs for a in "xyz"],
+        "law": "f1 += sum_s gain_s sensor[i, s] signal[i, s]; f2 = -f1 (docs/model.md)",
+    }
+
+
 def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool) -> None:
     mjm = mjcf.build_model(morph, cfg)  # with connection sensors
     ep = episode.make_episode(mjm, morph, cfg)
@@ -46,7 +62,7 @@ def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: boo
         folder.mkdir(exist_ok=True)
         h = result.history[r]
         found = max(h, key=lambda x: x["best"]) if h else {}
-        g = genome.Genome(*(np.asarray(x) for x in b["genome"]))
+        g = jax.tree.map(np.asarray, b["genome"])
         replay, traj = simulate.run(mjm, ep, g)
         doc = {
             "configuration": config_data,
@@ -60,10 +76,13 @@ def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: boo
             "stopped": result.stopped[r],
             "robustness": b.get("robustness"),  # fresh worlds and the chaos probe (analysis/robustness.py)
             "genome": genome.to_json(g),
+            "sensory": _sensory(cfg),
             "settings": cfg,
         }
         (folder / "best.json").write_text(json_text(doc, indent=1))
-        analysis.write_playback(folder / "playback.csv", traj.time, traj.angles, morph.joint_names())
+        analysis.write_playback(
+            folder / "playback.csv", traj.time, traj.angles, morph.joint_names(), traj.signals, sensor_inputs(cfg)
+        )
         analysis.plot_trajectory(folder / "gait.png", traj, morph.joint_names(), f"{morph.name}: best gait")
         if multi:
             analysis.plot_fitness(folder / "fitness.png", [h], [f"seed {b['seed']}"], morph.name, [robust[r]])

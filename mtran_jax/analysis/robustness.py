@@ -41,7 +41,8 @@ def batch(genomes: Genome, seeds: list[int], cfg, nbody: int, n_ctrl: int) -> tu
         w = jax.tree.map(lambda a, b: jnp.concatenate([a[:1], b, a[1:]]), nominal, drawn)
         scale = 1.0 + t.robustness.chaos_scale * jax.random.uniform(kc, (c, 1, 1), jnp.float32, -1.0, 1.0)
         init = jnp.concatenate([jnp.broadcast_to(g.init, (1 + m,) + g.init.shape), g.init * scale])
-        return Genome(jnp.broadcast_to(g.weights, (1 + m + c,) + g.weights.shape), init), w
+        copies = jax.tree.map(lambda x: jnp.broadcast_to(x, (1 + m + c,) + x.shape), g)
+        return copies._replace(init=init), w
 
     return jax.vmap(one)(genomes, jnp.asarray(seeds, jnp.int32))
 

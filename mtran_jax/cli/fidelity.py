@@ -34,11 +34,11 @@ def load_genomes(path: str | Path, top: int | None = None) -> tuple[morphology.M
     morph = morphology.parse(c, str(path)) if isinstance(c, dict) else morphology.load(c)
     if "genome" in doc:
         g = genome.from_json(doc["genome"], morph.num)
-        g = genome.Genome(g.weights[None], g.init[None])  # a population of one
+        g = jax.tree.map(lambda x: x[None], g)  # a population of one
     else:
         g = genome.from_json(doc, morph.num, batch=True)
     if top is not None:
-        g = genome.Genome(g.weights[:top], g.init[:top])
+        g = jax.tree.map(lambda x: x[:top], g)
     return morph, doc, g
 
 
@@ -47,7 +47,7 @@ def load_best(path: str | Path) -> tuple[morphology.Morphology, dict, genome.Gen
     morph, doc, g = load_genomes(path)
     if "genome" not in doc:
         raise MtranError(f"{path}: a genomes.json, not a best.json (one 'genome')")
-    return morph, doc, genome.Genome(g.weights[0], g.init[0])
+    return morph, doc, jax.tree.map(lambda x: x[0], g)
 
 
 def evaluate(morph: morphology.Morphology, cfg, genomes: genome.Genome, backend: str = "cpu") -> dict:
@@ -71,7 +71,7 @@ def evaluate_sets(morph: morphology.Morphology, cfg, sets: list[genome.Genome], 
 
 def jittered(genomes: genome.Genome, eps: float = JITTER) -> genome.Genome:
     """The same genomes with every initial CPG state scaled by 1 + ``eps``."""
-    return genome.Genome(genomes.weights, genomes.init * jnp.float32(1 + eps))
+    return genomes._replace(init=genomes.init * jnp.float32(1 + eps))
 
 
 def own_spread(ref: dict, jitter: dict) -> dict:

@@ -24,11 +24,11 @@ def _read_genome_file(path: str) -> dict:
     return data
 
 
-def _load_genome(path: str, data: dict, num: int):
+def _load_genome(path: str, data: dict, num: int, cfg):
     from ..model import genome
 
     try:
-        return genome.from_json(data.get("genome", data), num)
+        return genome.check_signals(genome.from_json(data.get("genome", data), num), genome.signals(cfg))
     except MtranError as e:  # name the file: "--genome F: weights must be -1, 0 or 1"
         raise MtranError(f"--genome {path}: {str(e).removeprefix('genome: ')}") from None
 
@@ -73,7 +73,7 @@ def cmd_simulate(args) -> int:
     mjm = mjcf.build_model(morph, cfg)
     ep = episode.make_episode(mjm, morph, cfg)
     if args.genome:
-        g = _load_genome(args.genome, data, morph.num)
+        g = _load_genome(args.genome, data, morph.num, cfg)
         if note:
             print(f"mtran simulate: {note}", file=sys.stderr)
     else:

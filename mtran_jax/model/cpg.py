@@ -73,7 +73,15 @@ def feedback(p: CPGParams, angle: jax.Array, nominal: jax.Array) -> jax.Array:
     return p.k * (angle - nominal)
 
 
-def step(p: CPGParams, state, weights, angle, nominal, dt: float):
-    """One 15 ms control step: RK4 with the current joint angles; returns (state, output)."""
-    state = rk4_step(p, state, weights.astype(state.dtype), feedback(p, angle, nominal), dt)
+def body_feedback(gain: jax.Array, sensor: jax.Array, signals: jax.Array) -> jax.Array:
+    """Each CPG's feedback from its block (ours, beyond eq. 6): sum_s gain_s sensor_is signal_is, added to f1
+    as the angle term is (so f2 = -f1 carries it too)."""
+    return jnp.sum(gain * sensor.astype(signals.dtype) * signals, axis=-1)
+
+
+def step(p: CPGParams, state, weights, angle, nominal, dt: float, extra=None):
+    """One 15 ms control step: RK4 with the current joint angles (``extra``: body feedback added to f1);
+    returns (state, output)."""
+    f1 = feedback(p, angle, nominal) if extra is None else feedback(p, angle, nominal) + extra
+    state = rk4_step(p, state, weights.astype(state.dtype), f1, dt)
     return state, output(p, state)

@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 
 from ..robot.morphology import Morphology
-from ..settings import Settings, control_steps, substeps, typed
+from ..settings import SENSOR_AXES, Settings, control_steps, sensor_inputs, substeps, typed
 from . import cpg, fitness
 from .genome import Genome
 
@@ -58,6 +58,8 @@ class Episode:
     servo_kd: float  # per rad/s
     com_adr: int  # sensordata address of the COM (3 values)
     force_adr: int  # sensordata address of the actuator forces (num values, CPG order)
+    sense_adr: np.ndarray | None = None  # (num, S) sensordata address of each CPG's body signals; None: none
+    sense_gain: np.ndarray | None = None  # (S,) gain of each signal (``sensory.*_gain``)
     unroll: int = 1  # MJX: control steps per loop iteration of the episode scan (speed only)
     unroll_substeps: bool = False  # MJX: the physics substeps of a control step as straight-line code
 
@@ -95,9 +97,34 @@ def make_episode(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> Episo
         servo_kd=mot.servo_kd,
         com_adr=int(mjm.sensor("com").adr[0]),
         force_adr=force_adr[0],
+        **_senses(mjm, morph, cfg),
         unroll=phy.unroll,
         unroll_substeps=phy.unroll_substeps,
     )
+
+
+def _senses(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> dict:
+    """Where each CPG's body signals are in the sensordata (the MJCF's block sensors) and their gains."""
+    inputs, t = sensor_inputs(cfg), typed(cfg).sensory
+    if not inputs:
+        return {}
+    blocks = [f"{m.name}_{half}" for m in morph.modules for half in ("active", "passive")]
+    adr = [[int(mjm.sensor(f"{b}_{i}").adr[0]) + k for i in inputs for k in range(SENSOR_AXES)] for b in blocks]
+    gain = [getattr(t, f"{i}_gain") for i in inputs for _ in range(SENSOR_AXES)]
+    return {"sense_adr": np.array(adr), "sense_gain": np.array(gain, np.float32)}
+
+
+class Sensed(NamedTuple):
+    """What the CPGs measure at a control step's start."""
+
+    angles: jax.Array  # (..., num) joint angles, CPG order
+    signals: jax.Array | None = None  # (..., num, S) each CPG's block signals; None: the paper's CPG
+
+
+def sensing(ep: Episode, angles, sensordata, xp=jnp) -> Sensed:
+    """The joint angles and, with ``sensory.inputs``, each CPG's block signals from the sensordata."""
+    signals = None if ep.sense_adr is None else sensordata[..., ep.sense_adr].astype(xp.float32)
+    return Sensed(angles.astype(xp.float32), signals)
 
 
 class Carry(NamedTuple):
@@ -124,9 +151,14 @@ def crossing(sign: jax.Array, out: jax.Array):
     return jnp.where(s != 0, s, sign), flip
 
 
-def control(ep: Episode, genome: Genome, carry: Carry, angles: jax.Array, t: jax.Array):
-    """One 15 ms control step: RK4 of eqs (1)-(4) on the measured angles, motor voltage (5)."""
-    state, out = cpg.step(ep.cpg, carry.cpg, genome.weights, angles.astype(jnp.float32), ep.nominal, ep.control_dt)
+def control(ep: Episode, genome: Genome, carry: Carry, sensed: Sensed, t: jax.Array):
+    """One 15 ms control step: RK4 of eqs (1)-(4) on the measured angles (and, with sensory inputs, the
+    body's signals through the genome's sensor weights), motor voltage (5)."""
+    extra = None  # a genome without sensor weights feels nothing
+    if ep.sense_adr is not None and genome.sensor is not None:
+        extra = cpg.body_feedback(jnp.asarray(ep.sense_gain), genome.sensor, sensed.signals)
+    angles = sensed.angles.astype(jnp.float32)
+    state, out = cpg.step(ep.cpg, carry.cpg, genome.weights, angles, ep.nominal, ep.control_dt, extra)
     sign, flip = crossing(carry.sign, out)
     valid = carry.valid & jnp.all(jnp.isfinite(state))  # a non-finite controller fails like a non-finite body
     carry = carry._replace(cpg=state, sign=sign, crossings=carry.crossings + (flip & (t >= ep.count_from)), valid=valid)
@@ -157,8 +189,8 @@ class Physics(Protocol):
     """What one path's physics gives the control step: its own state (MJX data, MuJoCo C states of a
     batch, one MjData), kept in its own precision, the loss integral of eq. (7) inside it."""
 
-    def sensed(self, state):
-        """What the CPG measures: the joint angles in CPG order (float32)."""
+    def sensed(self, state) -> Sensed:
+        """What the CPG measures: the joint angles in CPG order and the block signals (``sensing``)."""
 
     def advance(self, state, ctrl, t):
         """The solver started cold, the world's push, ``n_sub`` physics steps with ``ctrl`` held, the

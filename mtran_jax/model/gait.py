@@ -49,12 +49,18 @@ def speed_cm_s(com: np.ndarray, seconds: float) -> float:
     return float(100.0 * np.linalg.norm(com[-1, :2] - com[0, :2]) / seconds)
 
 
-def write_playback(path: str | Path, time_s: np.ndarray, angles: np.ndarray, names: list[str]) -> Path:
-    """Joint angles every 15 ms for hardware: header time_s, then one column per joint (rad)."""
+def write_playback(
+    path: str | Path, time_s: np.ndarray, angles: np.ndarray, names: list[str], signals=None, inputs=()
+) -> Path:
+    """Joint angles every 15 ms for hardware: header time_s, then one column per joint (rad); with
+    sensory ``inputs``, then what each joint's CPG feels of its block (``signals`` (T, num, S)), one
+    column per axis: ``<joint>_attitude_x`` (unit up vector), ``<joint>_gyro_x`` (rad/s), ..."""
+    cols = [f"{n}_{i}_{a}" for n in names for i in inputs for a in "xyz"]
+    rows = angles if signals is None else np.concatenate([angles, np.reshape(signals, (len(angles), -1))], axis=1)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["time_s", *names])
-        for t, row in zip(time_s, angles, strict=True):
+        w.writerow(["time_s", *names, *cols])
+        for t, row in zip(time_s, rows, strict=True):
             w.writerow([f"{t:.3f}", *(f"{a:.6f}" for a in row)])
     return Path(path)
 

@@ -36,6 +36,7 @@ class GAConfig(NamedTuple):
     hi: np.ndarray
     mask: np.ndarray  # (num, num) int8: which weights evolve
     mirror: tuple | None = None  # (perm, half) for the symmetric GA of §V-A, else None
+    n_signals: int = 0  # body signals per CPG (sensory inputs): the genome's sensor weights evolve too
 
 
 class GAState(NamedTuple):
@@ -44,12 +45,13 @@ class GAState(NamedTuple):
 
 
 SYMMETRIC = True  # evolves §V-A's symmetric network (make_config's mirror)
+SENSORY = True  # evolves the sensor weights of sensory inputs (the genome's ternary genes)
 
 
 def make_config(cfg: Settings, mask: np.ndarray, mirror: tuple | None = None) -> GAConfig:
     t, lo_hi = typed(cfg), G.bounds(cfg)
-    ga, num = t.ga, mask.shape[0]
-    cuts = num * num - 1  # N-point crossover cuts the flattened weight matrix between entries
+    ga, num, n_signals = t.ga, mask.shape[0], G.signals(cfg)
+    cuts = num * (num + n_signals) - 1  # N-point crossover cuts the flattened ternary genes between entries
     if ga.crossover_points > cuts:
         raise MtranError(f"setting ga.crossover_points: at most {cuts} for {num} CPGs")
     return GAConfig(
@@ -65,6 +67,7 @@ def make_config(cfg: Settings, mask: np.ndarray, mirror: tuple | None = None) ->
         hi=lo_hi[1],
         mask=np.asarray(mask, np.int8),
         mirror=mirror,
+        n_signals=n_signals,
     )
 
 
@@ -121,7 +124,25 @@ def mutate(key: jax.Array, g: Genome, cfg: GAConfig) -> Genome:
     pick = jax.random.bernoulli(k_pick, cfg.weight_mutation, g.weights.shape)
     fresh = jax.random.randint(k_w, g.weights.shape, -1, 2).astype(jnp.int8)
     weights = jnp.where(pick, fresh, g.weights) * jnp.asarray(cfg.mask)
-    return Genome(weights.astype(jnp.int8), jnp.clip(init, lo, hi))
+    sensor = g.sensor  # the sensor weights as the weights, from keys of their own (the paper's draws unchanged)
+    if sensor is not None:
+        k_sp, k_sw = jax.random.split(jax.random.fold_in(key, 3))
+        pick = jax.random.bernoulli(k_sp, cfg.weight_mutation, sensor.shape)
+        sensor = jnp.where(pick, jax.random.randint(k_sw, sensor.shape, -1, 2).astype(jnp.int8), sensor)
+    return Genome(weights.astype(jnp.int8), jnp.clip(init, lo, hi), sensor)
+
+
+def _crossover(key: jax.Array, p1: Genome, p2: Genome, n_points: int):
+    """(weights, sensor) of the children: N-point crossover of the ternary genes, the weight matrix
+    flattened and, with sensory inputs, the sensor weights after it (one string, so cuts fall anywhere)."""
+    cx = jax.vmap(npoint_crossover, (0, 0, 0, None))
+    keys = jax.random.split(key, p1.weights.shape[0])
+    if p1.sensor is None:
+        return cx(keys, p1.weights, p2.weights, n_points), None
+    n, num = p1.weights.shape[0], p1.weights.shape[-1]
+    ternary = [jnp.concatenate([p.weights.reshape(n, -1), p.sensor.reshape(n, -1)], axis=1) for p in (p1, p2)]
+    child = cx(keys, *ternary, n_points)
+    return child[:, : num * num].reshape(p1.weights.shape), child[:, num * num :].reshape(p1.sensor.shape)
 
 
 def reproduce(key: jax.Array, population: Genome, fitness: jax.Array, cfg: GAConfig) -> Genome:
@@ -134,14 +155,12 @@ def reproduce(key: jax.Array, population: Genome, fitness: jax.Array, cfg: GACon
     n_child = cfg.population - cfg.n_survive
     parents = roulette(k_sel, fitness[top], 3 * n_child).reshape(n_child, 3)
     p = [jax.tree.map(lambda x, i=i: x[parents[:, i]], surv) for i in range(3)]
-    w = jax.vmap(npoint_crossover, (0, 0, 0, None))(
-        jax.random.split(k_cx, n_child), p[0].weights, p[1].weights, cfg.crossover_points
-    )
+    w, sensor = _crossover(k_cx, p[0], p[1], cfg.crossover_points)
     lo, hi = jnp.asarray(cfg.lo), jnp.asarray(cfg.hi)
     init = jax.vmap(undx, (0, 0, 0, 0, None, None))(
         jax.random.split(k_undx, n_child), p[0].init, p[1].init, p[2].init, cfg.alpha, cfg.beta
     )
-    children = Genome((w * jnp.asarray(cfg.mask)).astype(jnp.int8), jnp.clip(init, lo, hi))
+    children = Genome((w * jnp.asarray(cfg.mask)).astype(jnp.int8), jnp.clip(init, lo, hi), sensor)
     nxt = jax.tree.map(lambda a, b: jnp.concatenate([a, b]), surv, children)
     mutated = jax.vmap(mutate, (0, 0, None))(jax.random.split(k_mut, cfg.population), nxt, cfg)
     which = jax.random.bernoulli(k_which, cfg.m_rate, (cfg.population,)).at[0].set(False)  # elitism
@@ -151,7 +170,9 @@ def reproduce(key: jax.Array, population: Genome, fitness: jax.Array, cfg: GACon
 
 def init(key: jax.Array, cfg: GAConfig) -> GAState:
     k_pop, k_next = jax.random.split(key)
-    pop = jax.vmap(lambda k: G.random(k, cfg.lo, cfg.hi, cfg.mask))(jax.random.split(k_pop, cfg.population))
+    pop = jax.vmap(lambda k: G.random(k, cfg.lo, cfg.hi, cfg.mask, cfg.n_signals))(
+        jax.random.split(k_pop, cfg.population)
+    )
     return GAState(_constrain(pop, cfg), k_next)
 
 

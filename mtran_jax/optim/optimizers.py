@@ -16,7 +16,7 @@ import jax
 import numpy as np
 
 from ..errors import MtranError
-from ..model.genome import Genome, allowed, mirror_tables
+from ..model.genome import Genome, allowed, mirror_tables, signals
 from ..robot.morphology import Morphology
 from ..settings import typed
 from . import es, ga, strategies
@@ -67,7 +67,7 @@ def network_mask(morph: Morphology, network: str) -> np.ndarray:
     return mask
 
 
-OPTIMIZERS = {"ga": ga, "es": es}  # each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC
+OPTIMIZERS = {"ga": ga, "es": es}  # each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC, SENSORY
 
 
 def check(name: str) -> None:
@@ -92,6 +92,8 @@ def make(name: str, cfg, morph: Morphology) -> Optimizer:
         if not morph.mirror:
             raise MtranError(f"setting ga.symmetric: configuration {morph.name} has no mirror map")
         extra["mirror"] = mirror_tables(morph.mirror, morph.num)
+    if signals(cfg) and not getattr(mod, "SENSORY", False):
+        raise MtranError(f"setting sensory.inputs: the {name} optimizer evolves no sensor weights (the GA does)")
     c = mod.make_config(cfg, mask, **extra)
     return Optimizer(
         name,

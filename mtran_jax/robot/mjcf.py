@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigurationError
-from ..settings import Settings, defaults, typed
+from ..settings import Settings, defaults, sensor_inputs, typed
 from . import motor
 from .morphology import Morphology
 from .tree import adjacency, check_depth, poses, quat, relative, spanning_tree, tree_root
@@ -59,6 +59,7 @@ class _Writer:
         self.lines: list[str] = []
         self.visited: set[int] = set()
         self.sites: list[str] = []
+        self.inputs = sensor_inputs(cfg)
 
     def name(self, node: int) -> str:
         m = self.morph.modules[node // 2]
@@ -107,6 +108,8 @@ class _Writer:
             sname = f"conn_{self.name(from_node)}_{self.name(node)}"
             L.append(f'{ind}<site name="{sname}" pos="{_fmt(face)}" size="0.004"/>')
             self.sites.append(sname)
+        if "gyro" in self.inputs:  # where the block's rate gyro sits (the block's own frame)
+            L.append(f'{ind}<site name="{self.name(node)}_imu" size="0.002"/>')
         self.block_geoms(node, ind)
         for other, kind in self.children.get(node, []):
             if other in self.visited:
@@ -185,9 +188,26 @@ def _parts(morph: Morphology, w: _Writer, mot, root: int, connection_sensors: bo
     sensors = [f'    <subtreecom name="com" body="{w.name(root)}"/>']
     # the motor torque the loss integrates (the motor law is written once: the actuator above)
     sensors += [f'    <actuatorfrc name="{jn}_force" actuator="{jn}"/>' for jn in morph.joint_names()]
+    sensors += _block_sensors(w)
     for s in w.sites if connection_sensors else []:
         sensors += [f'    <force name="{s}_force" site="{s}"/>', f'    <torque name="{s}_torque" site="{s}"/>']
     return actuators, excludes, equality, sensors
+
+
+def _block_sensors(w: _Writer) -> list[str]:
+    """What each CPG feels of its own block (``sensory.inputs``; ours, not the paper's): ``attitude``, the
+    world's up direction in the block's frame (a resting accelerometer's reading, normalised), and
+    ``gyro``, the block's angular velocity in its frame."""
+    out = []
+    for node in range(w.morph.num):  # CPG order: block ``node`` is the one joint ``node`` turns
+        b = w.name(node)
+        if "attitude" in w.inputs:
+            out.append(
+                f'    <framezaxis name="{b}_attitude" objtype="xbody" objname="world" reftype="xbody" refname="{b}"/>'
+            )
+        if "gyro" in w.inputs:
+            out.append(f'    <gyro name="{b}_gyro" site="{b}_imu"/>')
+    return out
 
 
 def _head(phy, robot_mask, verts) -> list[str]:

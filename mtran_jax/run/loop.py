@@ -144,7 +144,9 @@ def init_state(opt: optimizers.Optimizer, seeds: list[int], num: int) -> RunStat
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
     ostate = jax.vmap(opt.init)(keys)
     r = len(seeds)
-    best = Genome(jnp.zeros((r, num, num), jnp.int8), jnp.zeros((r, num, 4), jnp.float32))
+    sensor = jax.eval_shape(jax.vmap(opt.ask), ostate).sensor  # sensory inputs: the best has sensor weights too
+    sensor = None if sensor is None else jnp.zeros((r, num, sensor.shape[-1]), jnp.int8)
+    best = Genome(jnp.zeros((r, num, num), jnp.int8), jnp.zeros((r, num, 4), jnp.float32), sensor)
     return RunState(ostate, jnp.int32(0), best, jnp.full((r,), fitness.WORST - 1.0, jnp.float32), jnp.ones((r,), bool))
 
 

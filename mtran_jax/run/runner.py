@@ -22,7 +22,6 @@ import numpy as np
 from .. import settings as S
 from ..errors import MtranError, WriteError
 from ..model import episode
-from ..model.genome import Genome
 from ..optim import es, optimizers
 from ..robot import mjcf, morphology
 from ..sim import backend, memory, worlds
@@ -312,7 +311,7 @@ def _judge(sim, setup: Setup, result: Result, log) -> None:
     if jax.process_count() > 1:  # the batch would have to be one global array over the processes
         log("robustness: not judged in a run of several processes (mtran simulate judges its best.json)")
         return
-    genomes = Genome(*(np.stack([np.asarray(b["genome"][i]) for b in result.best]) for i in range(2)))
+    genomes = jax.tree.map(lambda *x: np.stack(x), *[b["genome"] for b in result.best])
     records = robustness.judge(sim, genomes, setup.seeds, setup.cfg, sim.mjm, sim.ep)
     for b, rec in zip(result.best, records or [], strict=False):
         b["robustness"] = rec

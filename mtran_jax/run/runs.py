@@ -10,6 +10,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+import jax
 import numpy as np
 
 from .. import settings as S
@@ -47,7 +48,7 @@ class Run:
         pop = getattr(self.state, "population", None)
         if pop is None:
             raise MtranError(f"{self.path}: the {self.optimizer} optimizer keeps no population")
-        return Genome(np.asarray(pop.weights[seed_index]), np.asarray(pop.init[seed_index]))
+        return jax.tree.map(lambda x: np.asarray(x[seed_index]), pop)
 
 
 def _folders(path: Path, seeds: list[int]) -> list[Path]:
@@ -102,7 +103,7 @@ def load(path: str | Path) -> Run:
         generation=generation,
         history=history,
         best=best,
-        best_genomes=None if state is None else Genome(*map(np.asarray, state.best)),
+        best_genomes=None if state is None else jax.tree.map(np.asarray, state.best),
         best_fitness=None if state is None else np.asarray(state.best_fitness),
         state=None if state is None else state.opt,
         warnings=warnings,

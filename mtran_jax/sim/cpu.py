@@ -44,7 +44,7 @@ class CpuBackend:
         self.datas = [mujoco.MjData(mjm) for _ in range(self.nthread)]
         self.pool = rollout.Rollout(nthread=self.nthread)
         d, self.state0 = start_state(mjm)
-        self.com0 = d.sensordata[ep.com_adr : ep.com_adr + 3].copy()
+        self.sens0 = d.sensordata.copy()  # the start's sensors: its COM, what the CPGs first feel
         t = mujoco.mj_stateSize(mjm, mujoco.mjtState.mjSTATE_TIME)  # the full physics state starts with the time
         self.qpos_sl = slice(t, t + mjm.nq)
         self.qvel_sl = slice(t + mjm.nq, t + mjm.nq + mjm.nv)
@@ -76,21 +76,21 @@ class CpuBackend:
             return self._evaluate(genomes, worlds, ep_steps=steps, outputs=outputs)
 
     def _in_worlds(self, worlds: W.World, lead: tuple):
-        """(one MjModel per individual, their start states and start COMs, the worlds flat): one
+        """(one MjModel per individual, their start states and start sensordata, the worlds flat): one
         model and start state per distinct world of the batch."""
         flat = jax.tree.map(lambda x: np.asarray(x).reshape((-1,) + np.shape(x)[len(lead) :]), worlds)
         n = flat.angles.shape[0]
         rows = np.concatenate([np.asarray(x, np.float64).reshape(n, -1) for x in flat], axis=1)
         _, first, inverse = np.unique(rows, axis=0, return_index=True, return_inverse=True)
-        models, states, coms, subtree = [], [], [], W.subtrees(self.mjm)
+        models, states, sens, subtree = [], [], [], W.subtrees(self.mjm)
         for i in first:
             w = W.World(*(x[i] for x in flat))
             models.append(W.mj_model(self.mjm, w, subtree))
             d, state = start_state(models[-1], self.ep.qadr, w.angles)
             states.append(state)
-            coms.append(d.sensordata[self.ep.com_adr : self.ep.com_adr + 2].copy())
+            sens.append(d.sensordata.copy())
         inverse = inverse.reshape(-1)
-        return [models[k] for k in inverse], np.stack(states)[inverse], np.stack(coms)[inverse], flat
+        return [models[k] for k in inverse], np.stack(states)[inverse], np.stack(sens)[inverse], flat
 
     def _evaluate(
         self, genomes: Genome, worlds: W.World | None = None, ep_steps: int | None = None, outputs: bool = False
@@ -101,22 +101,23 @@ class CpuBackend:
         g = jax.tree.map(lambda x: jnp.asarray(x).reshape((-1,) + x.shape[len(lead) :]), genomes)
         g = jax.device_put(g, self.cpu)
         n = g.weights.shape[0]
-        state0, com0, spec, pushes, flat = (
+        state0, sens0, spec, pushes, flat = (
             self.state0[None],
-            self.com0[None, :2],
+            self.sens0[None],
             mujoco.mjtState.mjSTATE_CTRL,
             None,
             None,
         )
         if worlds is not None:
-            m, state0, com0, flat = self._in_worlds(worlds, lead)
+            m, state0, sens0, flat = self._in_worlds(worlds, lead)
             spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
             pushes = np.zeros((n, self.mjm.nbody, 6))
         physics = _Batch(self, m, state0, spec, pushes, flat, n, outputs)
-        state = (np.broadcast_to(state0, (n, self.state0.size)).copy(), None, np.zeros(n))
+        sens0 = np.broadcast_to(sens0, (n, sens0.shape[1]))
+        state = (np.broadcast_to(state0, (n, self.state0.size)).copy(), sens0, np.zeros(n))
         carry = h.start(g)
         path = np.zeros((n, ep.n_ctrl + 1, 2))
-        path[:, 0] = com0
+        path[:, 0] = sens0[:, ep.com_adr : ep.com_adr + 2]
         record = np.zeros((n, ep.n_ctrl, ep.num), np.float32) if outputs else None
         for t in range(ep.n_ctrl if ep_steps is None else ep_steps):
             carry, path[:, t + 1], state, kept = E.control_step(
@@ -133,7 +134,7 @@ class CpuBackend:
 
 class _Batch:
     """The control step's physics for a batch on MuJoCo C (``E.Physics``): state = (full physics states,
-    the COM at the last physics step, the loss so far in float64); one ``mujoco.rollout`` call per step."""
+    the sensordata of the last physics step, the loss so far in float64); one ``mujoco.rollout`` call per step."""
 
     def __init__(self, backend: CpuBackend, models, state0, spec, pushes, worlds, n: int, outputs: bool):
         self.b, self.models, self.state0, self.spec, self.pushes, self.worlds = (
@@ -151,7 +152,7 @@ class _Batch:
         self.dadr = backend.qvel_sl.start + backend.ep.dadr
 
     def sensed(self, state):
-        return state[0][:, self.qadr].astype(np.float32)
+        return E.sensing(self.b.ep, state[0][:, self.qadr], state[1], np)
 
     def advance(self, state, ctrl, t):
         ep, (x, _, loss), n = self.b.ep, state, state[0].shape[0]
@@ -170,10 +171,11 @@ class _Batch:
             omega = x[:, self.dadr] if k == 0 else out_state[:, k - 1, self.dadr]
             loss += E.power(ep, out_sens[:, k], omega, np)
         clock = E.clock_kept(ep, x[:, 0], out_state[:, -1, 0])  # the state starts with the time
-        return (out_state[:, -1].copy(), out_sens[:, -1, ep.com_adr : ep.com_adr + 3].copy(), loss), clock
+        return (out_state[:, -1].copy(), out_sens[:, -1].copy(), loss), clock
 
     def body(self, state):
-        return state[0][:, self.b.qpos_sl], state[0][:, self.b.qvel_sl], state[1]
+        com = state[1][:, self.b.ep.com_adr : self.b.ep.com_adr + 3]
+        return state[0][:, self.b.qpos_sl], state[0][:, self.b.qvel_sl], com
 
     def keep(self, state, ctrl, carry, valid, t):
         return np.asarray(ctrl, np.float64) if self.outputs else None

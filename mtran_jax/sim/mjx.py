@@ -116,7 +116,7 @@ class _Physics:
         self.qadr, self.dadr = np.asarray(ep.qadr), np.asarray(ep.dadr)
 
     def sensed(self, state):
-        return state[0].qpos[self.qadr]
+        return E.sensing(self.ep, state[0].qpos[self.qadr], state[0].sensordata)
 
     def advance(self, state, ctrl, t):
         (d, loss, ovf), ep, dadr = state, self.ep, self.dadr

@@ -33,6 +33,7 @@ class Trajectory(NamedTuple):
     com: np.ndarray  # (T + 1, 3) centre of mass, from t = 0
     torque: np.ndarray  # (T, num) motor torque at the last substep, N m
     connection_force: np.ndarray  # (T,) largest force at any connection or loop weld, N
+    signals: np.ndarray | None = None  # (T, num, S) each CPG's block signals (sensory inputs), else None
 
 
 def servo(ep: E.Episode) -> Callable:
@@ -68,6 +69,8 @@ class _Recording:
         self.qpos, self.com, self.path = np.zeros((T, mjm.nq)), np.zeros((T + 1, 3)), np.zeros((T + 1, 2))
         self.force = np.zeros(T)
         self.com[0], self.path[0] = com0, com0[:2]
+        s = ep.sense_adr
+        self.signals = None if s is None else np.zeros((T, *s.shape))
 
     def store(self, t: int, mjm, d, ep: E.Episode, c: np.ndarray) -> None:
         self.com[t + 1] = c
@@ -76,6 +79,8 @@ class _Recording:
         self.rec["velocity"][t] = d.qvel[ep.dadr]
         self.rec["torque"][t] = d.actuator_force
         self.force[t] = _connection_force(mjm, d)
+        if self.signals is not None:  # what the CPGs feel at the next step's start
+            self.signals[t] = d.sensordata[ep.sense_adr]
 
     def trajectory(self, control_dt: float) -> Trajectory:
         r, T = self.rec, len(self.force)
@@ -89,6 +94,7 @@ class _Recording:
             self.com,
             r["torque"],
             self.force,
+            self.signals,
         )
 
 
@@ -114,7 +120,8 @@ class _One:
         self.playback, self.push, self.law = playback, push, servo(ep)
 
     def sensed(self, state):
-        return state[0].qpos[self.ep.qadr][None].astype(np.float32)
+        d = state[0]
+        return E.sensing(self.ep, d.qpos[self.ep.qadr][None], d.sensordata[None], np)
 
     def advance(self, state, ctrl, t):
         (d, loss), ep = state, self.ep
