@@ -91,8 +91,8 @@ def loop_generation(config: str, cfg, backend: str) -> dict:
     generation ends (the stamping callback runs last) beside the step's own time, in steady state."""
     stamps, train = Stamps(), runner.train
 
-    def stamped(step, lp, total, cfg, callbacks=()):
-        return train(step, lp, total, cfg, [*callbacks, stamps])
+    def stamped(step, lp, total, stop, callbacks=()):
+        return train(step, lp, total, stop, [*callbacks, stamps])
 
     runner.train = stamped  # the runner's own loop, one callback more
     try:

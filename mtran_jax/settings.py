@@ -51,22 +51,31 @@ def defaults() -> Settings:
 
 def _typed_classes() -> tuple[type, dict[str, type]]:
     """Frozen dataclasses generated from defaults.json: one per namespace (its keys, typed by their
-    default values), and ``Typed`` holding one of each."""
+    default values), and ``Typed`` holding one of each and the checked tree it was made from (``tree``:
+    the JSON a run saves)."""
     per = {
         ns: dataclasses.make_dataclass(ns.title(), [(k, type(v)) for k, v in keys.items()], frozen=True)
         for ns, keys in defaults().items()
     }
-    return dataclasses.make_dataclass("Typed", [(ns, cls) for ns, cls in per.items()], frozen=True), per
+    tree = ("tree", dict, dataclasses.field(repr=False, compare=False))
+    return dataclasses.make_dataclass("Typed", [*per.items(), tree], frozen=True), per
 
 
 Typed, _NAMESPACES = _typed_classes()
 
 
-def typed(tree: Settings) -> Typed:
-    """The tree as frozen, typed namespaces (``typed(cfg).ga.population``), checked first; the tree
-    itself stays the JSON a run saves."""
+def typed(tree: Settings | Typed) -> Typed:
+    """The tree as frozen, typed namespaces (``typed(cfg).ga.population``), checked once: an entry point
+    (a run, a script) makes it and hands it down; handed a ``Typed``, it returns it as it is."""
+    if isinstance(tree, Typed):
+        return tree
     validate(tree)
-    return Typed(**{ns: cls(**tree[ns]) for ns, cls in _NAMESPACES.items()})
+    return Typed(**{ns: cls(**tree[ns]) for ns, cls in _NAMESPACES.items()}, tree=copy.deepcopy(tree))
+
+
+def _tree(x: Settings | Typed) -> Settings:
+    """The JSON tree of settings given either way."""
+    return x.tree if isinstance(x, Typed) else x
 
 
 def _coerce(key: str, value: Any, default: Any) -> Any:
@@ -132,7 +141,7 @@ def override(tree: Settings, pairs: dict[str, Any] | list[str]) -> Settings:
 
     Keys that ``tree`` lacks (a tree saved by an older version) take their default values; a key this
     version does not know (a newer version's, or a hand edit) or a value of the wrong type is refused."""
-    base = defaults()
+    base, tree = defaults(), _tree(tree)
     if not isinstance(tree, dict):
         raise MtranError(f"settings: expected {{namespace: {{key: value}}}}, got {type(tree).__name__}")
     out = copy.deepcopy(base)
@@ -185,6 +194,8 @@ def complete(cfg: Any) -> Settings:
     one (``{namespace: {key: value}}``, every key known, every value checked), or a preset or file."""
     if cfg is None:
         return defaults()
+    if isinstance(cfg, Typed):
+        return copy.deepcopy(cfg.tree)
     if isinstance(cfg, str | Path):
         return from_file(cfg)
     return _apply(defaults(), cfg, "settings")
@@ -285,29 +296,34 @@ def check_seeds(seeds: Any, where: str = "seeds") -> list[int]:
     return list(out)
 
 
-def population(tree: Settings, optimizer: str) -> tuple[str, int]:
+def population(tree: Settings | Typed, optimizer: str) -> tuple[str, int]:
     """(the setting, its value): the population of ``optimizer`` (each optimizer has its own)."""
+    tree = _tree(tree)
     key = "evosax.population" if optimizer.startswith(EVOSAX) else "ga.population"
     key = "es.population" if optimizer == "es" else key
     return key, tree[key.split(".")[0]]["population"]
 
 
-def survivors(tree: Settings) -> int:
+def survivors(tree: Settings | Typed) -> int:
     """floor(s_rate * population), at least 2 (Table I s_rate)."""
+    tree = _tree(tree)
     return max(2, int(tree["ga"]["s_rate"] * tree["ga"]["population"]))
 
 
-def substeps(tree: Settings) -> int:
+def substeps(tree: Settings | Typed) -> int:
     """Physics steps per 15 ms control step."""
+    tree = _tree(tree)
     return int(round(tree["episode"]["control_dt"] / tree["physics"]["timestep"]))
 
 
-def sensor_inputs(tree: Settings) -> tuple[str, ...]:
+def sensor_inputs(tree: Settings | Typed) -> tuple[str, ...]:
     """The body signals each CPG feels (``sensory.inputs``): () for the paper's CPG."""
+    tree = _tree(tree)
     inputs = tree["sensory"]["inputs"]
     return () if inputs == "none" else tuple(inputs.split("_"))
 
 
-def control_steps(tree: Settings) -> int:
+def control_steps(tree: Settings | Typed) -> int:
     """Control steps per episode (1000 for 15 s at 15 ms)."""
+    tree = _tree(tree)
     return int(round(tree["episode"]["seconds"] / tree["episode"]["control_dt"]))

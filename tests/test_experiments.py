@@ -196,6 +196,23 @@ def test_terrains_runs_on_a_short_episode(tmp_path):
     assert "| slippery |" in (tmp_path / "terrains.md").read_text()
 
 
+def test_rhythm_windows_a_gait_on_flat_ground_and_a_slope(tmp_path):
+    from experiments import rhythm
+
+    best, again = str(GAITS / "wheel_calibrated_best.json"), tmp_path / "again.json"
+    again.write_bytes((GAITS / "wheel_calibrated_best.json").read_bytes())
+    args = ["--best", best, str(again), "--labels", "a", "b", "--terrains", "slope_down", "--seconds", "1.2"]
+    doc = rhythm.main([*args, "--window", "0.3", "--out", str(tmp_path)])
+    a, b = doc["gaits"]
+    assert list(a["terrains"]) == ["normal", "slope_down"] and a["terrains"] == b["terrains"]
+    flat, slope = a["terrains"]["normal"], a["terrains"]["slope_down"]
+    assert len(flat["amplitude_deg"]) == 4 and flat["t_s"][-1] == pytest.approx(1.2)
+    assert flat["amplitude_share"] == 1.0 and slope["amplitude_share"] > 0 and min(flat["amplitude_deg"]) > 0
+    assert (tmp_path / "rhythm.png").stat().st_size > 10_000
+    with pytest.raises(SystemExit):
+        rhythm.main(["--best", best, str(again), "--labels", "one", "--out", str(tmp_path)])
+
+
 def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
     import numpy as np
 

@@ -77,7 +77,7 @@ def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: boo
             "robustness": b.get("robustness"),  # fresh worlds and the chaos probe (analysis/robustness.py)
             "genome": genome.to_json(g),
             "sensory": _sensory(cfg),
-            "settings": cfg,
+            "settings": typed(cfg).tree,
         }
         (folder / "best.json").write_text(json_text(doc, indent=1))
         analysis.write_playback(

@@ -1,4 +1,4 @@
-"""The generation loop, free of I/O: ``train(step, loop, total, cfg, callbacks) -> loop``.
+"""The generation loop, free of I/O: ``train(step, loop, total, stop, callbacks) -> loop``.
 
 ``make_step(opt, backend)`` is one generation (ask, evaluate, tell, keep the best so far) for every
 run of the batch at once; ``train`` repeats it, applies the paper's stop rule per run, and lets
@@ -19,7 +19,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import settings
 from ..model import fitness
 from ..model.genome import Genome
 from ..optim import optimizers
@@ -174,10 +173,10 @@ def _record(loop: Loop, gm: dict, tolerance: float, window: int) -> None:
     loop.state = loop.state._replace(active=distributed.replicate(active))
 
 
-def train(step: Callable, loop: Loop, total: int, cfg, callbacks: Sequence[Callback] = ()) -> Loop:
-    """Generations until ``total``, every run stopped, or a callback's reason; returns the loop."""
-    ga = settings.typed(cfg).ga
-    tolerance, window = ga.stop_tolerance, ga.stop_window
+def train(step: Callable, loop: Loop, total: int, stop: tuple[float, int], callbacks: Sequence[Callback] = ()) -> Loop:
+    """Generations until ``total``, every run stopped (``stop``: §III-D's rule, ga.stop_tolerance and
+    ga.stop_window), or a callback's reason; returns the loop."""
+    tolerance, window = stop
     try:
         while loop.generation < total and bool(np.any(loop.active)):
             loop.reason = next((r for cb in callbacks if (r := cb.before(loop)) is not None), None)

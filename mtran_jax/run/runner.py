@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import difflib
 import functools
 import json
 import time
@@ -29,7 +30,7 @@ from . import callbacks, checkpoint, distributed
 from . import folder as runfolder
 from . import live as live_curves
 from .loop import Loop, init_state, make_step, train
-from .setup import Setup, _frozen, _new_setup, _resume_setup, _source, identity
+from .setup import RunSpec, Setup, _frozen, _new_setup, _resume_setup, _source, given_settings, identity
 
 
 @dataclasses.dataclass
@@ -135,7 +136,7 @@ def _guarded(step, setup: Setup):
         except Exception as e:
             if "RESOURCE_EXHAUSTED" not in str(e) and "out of memory" not in str(e).lower():
                 raise
-            key, n = S.population(setup.cfg, setup.optimizer)
+            key, n = S.population(setup.t, setup.optimizer)
             raise MtranError(
                 f"{setup.backend}: out of device memory with {n * len(setup.seeds):,} individuals: lower {key}"
             ) from None
@@ -147,7 +148,7 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
     """The run folder's callbacks (checkpoints opened and, on resume, restored; then config.json written:
     a refused resume changes nothing)."""
     frozen = _frozen(setup.config_data, setup.cfg, setup.seeds, setup.backend, setup.optimizer)
-    run = S.typed(setup.cfg).run
+    run = setup.t.run
     ckpt = checkpoint.Checkpoints(setup.out / "checkpoints", run.checkpoint_every, run.keep_checkpoints)
     run_id = identity(frozen)
     try:
@@ -155,7 +156,7 @@ def _folder_callbacks(setup: Setup, loop: Loop, resumed: bool, log) -> tuple[lis
             loop = _restore(setup, ckpt, run_id, loop, log)
         elif resumed:  # stopped before its first checkpoint: nothing to continue from
             log(f"warning: {setup.out} has no checkpoint yet; the run starts again from its first generation")
-        total = S.typed(setup.cfg).ga.generations
+        total = setup.t.ga.generations
         if resumed and total < loop.generation:  # refused before config.json changes
             raise MtranError(f"--generations {total}: the run in {setup.out} has done {loop.generation} already")
         if distributed.is_primary():
@@ -179,59 +180,57 @@ def _best(setup: Setup, loop: Loop) -> list[dict]:
 
 
 @_releasing
-def evolve(
-    config: str | Path | dict | morphology.Morphology | None = None,
-    out: str | Path | None = None,
-    cfg: S.Settings | str | None = None,
-    seeds: list[int] | None = None,
-    backend: str | None = None,
-    optimizer: str | None = None,
-    resume: str | Path | None = None,
-    generations: int | None = None,
-    force: bool = False,
-    progress: bool = False,
-    outputs: bool = True,
-    video: bool = True,
-    log=None,
-    time_limit: float | None = None,
-    signals: callbacks.Signals | None = None,
-    live: tuple[str, ...] = (),
-    held: list | None = None,
-) -> Result:
-    """Evolves CPG networks for a configuration (a preset name, a file, decoded JSON or a ``Morphology``);
-    returns the histories and best genomes. ``cfg``: the settings, a whole tree, part of one
-    (``{"ga": {"population": 40}}``, the rest the defaults) or a preset name or file. With ``resume`` the
-    run in that folder continues from its last complete checkpoint (``generations`` may extend it);
-    anything else that differs is refused. With ``time_limit`` (seconds of wall time) the run stops,
-    checkpointed, before a generation that would end past it (the last generation's time is the
-    estimate); resuming continues it. SIGINT or SIGTERM stops it at the next generation boundary,
-    checkpointed (``interrupted_at``; ``finished`` turns that into a KeyboardInterrupt), or during
-    start-up at the next safe point (KeyboardInterrupt); ``signals``: a handler the caller installed
-    earlier (the CLI, before JAX loads). ``live``: live curves beside metrics.jsonl (``"tensorboard"``,
-    ``live.TensorBoard``). ``held``: the decorator's lock of the run folder, always released."""
-    started, log = time.time(), log or (lambda s: None)
-    _check_options(time_limit, live, out if resume is None else resume)
-    if resume is not None:
-        setup = _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, held)
-    else:
-        setup = _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, held)
-    cfg, seeds = setup.cfg, setup.seeds
-    morph = morphology.parse(setup.config_data, _source(setup.config_data, config))
+def evolve(config=None, out=None, cfg=None, *, log=None, signals=None, held=None, **options) -> Result:
+    """Evolves CPG networks for a configuration (a preset name, a file, decoded JSON or a ``Morphology``)
+    into ``out``; returns the histories and best genomes. ``cfg``: the settings, a whole tree, part of one
+    (``{"ga": {"population": 40}}``, the rest the defaults) or a preset name or file. ``options``: the rest
+    of a ``RunSpec`` (seeds, backend, optimizer, resume, generations, force, time_limit, live, progress,
+    outputs, video). With ``resume`` the run in that folder continues from its last complete checkpoint
+    (``generations`` may extend it); anything else that differs is refused. With ``time_limit`` (seconds
+    of wall time) the run stops, checkpointed, before a generation that would end past it (the last
+    generation's time is the estimate); resuming continues it. SIGINT or SIGTERM stops it at the next
+    generation boundary, checkpointed (``interrupted_at``; ``finished`` turns that into a
+    KeyboardInterrupt), or during start-up at the next safe point (KeyboardInterrupt); ``signals``: a
+    handler the caller installed earlier (the CLI, before JAX loads); ``log``: where its lines go.
+    ``held``: the decorator's lock of the run folder, always released."""
+    return run(spec(config, out, cfg, **options), log or (lambda s: None), signals, held)
+
+
+def spec(config=None, out=None, cfg=None, **options) -> RunSpec:
+    """A ``RunSpec``; an option it does not have is one line naming the nearest it has."""
+    known = [f.name for f in dataclasses.fields(RunSpec)]
+    for k in options:
+        if k not in known:
+            close = difflib.get_close_matches(k, known, n=1)
+            raise MtranError(f"evolve: no option {k!r}" + (f" (did you mean {close[0]}?)" if close else ""))
+    return RunSpec(config, out, cfg, **options)
+
+
+def run(spec: RunSpec, log, signals: callbacks.Signals, held: list) -> Result:
+    """The run ``spec`` asks for (``evolve``): its settings checked once, then set up, built, trained and
+    reported."""
+    started = time.time()
+    _check_options(spec.time_limit, spec.live, spec.out if spec.resume is None else spec.resume)
+    given = given_settings(spec)
+    setup = _resume_setup(spec, given, held) if spec.resume is not None else _new_setup(spec, given, held)
+    resumed = spec.resume is not None
+    morph = morphology.parse(setup.config_data, _source(setup.config_data, spec.config))
     log(f"mtran evolve: {morph.name}, backend {setup.backend} ({_where(setup.backend)}), {_optimizer_text(setup)}, "
         f"output {setup.out}")  # fmt: skip
     signals.check()
     sim, opt, step = _build(setup, morph)
-    loop = _first_loop(opt, seeds, morph.num)
+    loop = _first_loop(opt, setup.seeds, morph.num)
     cbs, trained = [], False
     try:
         if setup.out is not None:
-            cbs, loop = _folder_callbacks(setup, loop, resume is not None, log)
-        loop = _continue(setup, loop, generations, resume is not None, log)
-        cbs += _watchers(setup, sim, loop, progress, (time_limit, started), live, log)
+            cbs, loop = _folder_callbacks(setup, loop, resumed, log)
+        loop = _continue(setup, loop, spec.generations, resumed, log)
+        cbs += _watchers(setup, sim, loop, spec.progress, (spec.time_limit, started), spec.live, log)
         signals.check()
         trained = True
-        loop = train(step, loop, S.typed(cfg).ga.generations, cfg, cbs + [signals])
-        return _result(setup, loop, morph, outputs, log, video, sim)
+        ga = setup.t.ga
+        loop = train(step, loop, ga.generations, (ga.stop_tolerance, ga.stop_window), cbs + [signals])
+        return _result(setup, loop, morph, spec.outputs, log, spec.video, sim)
     except WriteError as e:  # a full disk: where the run stopped, and what a resume will use
         raise WriteError(f"{e}: {_stopped_at(setup, loop)}") from None
     finally:
@@ -260,7 +259,7 @@ def _watchers(setup: Setup, sim, loop: Loop, progress: bool, limit: tuple, live,
     """The callbacks that watch a run: warp's overflow, generations with none valid, the progress bar,
     the time limit (``limit``: seconds and the run's start), live curves."""
     cbs = [callbacks.Overflow(getattr(sim, "sizes", None), log), callbacks.NoneValid(setup.seeds, log)]
-    cbs += [callbacks.Progress(S.typed(setup.cfg).ga.generations)] if progress else []
+    cbs += [callbacks.Progress(setup.t.ga.generations)] if progress else []
     cbs += [callbacks.TimeLimit(limit[0], limit[1], loop.generation)] if limit[0] is not None else []
     return cbs + ([live_curves.TensorBoard(setup.out, setup.seeds, loop.generation)] if live else [])
 
@@ -299,7 +298,7 @@ def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool, si
     if setup.out is not None and outputs and distributed.is_primary():
         from ..analysis import report
 
-        report.write_run(setup.out, morph, setup.config_data, setup.cfg, result, log, video)
+        report.write_run(setup.out, morph, setup.config_data, setup.t, result, log, video)
     return result
 
 
@@ -312,7 +311,7 @@ def _judge(sim, setup: Setup, result: Result, log) -> None:
         log("robustness: not judged in a run of several processes (mtran simulate judges its best.json)")
         return
     genomes = jax.tree.map(lambda *x: np.stack(x), *[b["genome"] for b in result.best])
-    records = robustness.judge(sim, genomes, setup.seeds, setup.cfg, sim.mjm, sim.ep)
+    records = robustness.judge(sim, genomes, setup.seeds, setup.t, sim.mjm, sim.ep)
     for b, rec in zip(result.best, records or [], strict=False):
         b["robustness"] = rec
         log(f"seed {b['seed']}: robustness: {robustness.line(rec)}")
@@ -320,24 +319,23 @@ def _judge(sim, setup: Setup, result: Result, log) -> None:
 
 def _build(setup: Setup, morph) -> tuple:
     """(the backend object, the optimizer, the generation step) of a run."""
-    cfg = setup.cfg
-    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
-    opt = optimizers.make(setup.optimizer, cfg, morph)
-    t = S.typed(cfg)
+    t = setup.t
+    mjm = mjcf.build_model(morph, t, connection_sensors=False)
+    opt = optimizers.make(setup.optimizer, t, morph)
     island = (t.island.interval, t.island.migrants) if len(setup.seeds) > 1 else (0, 0)
     if island[0] > 0 and opt.migrate is None:
         raise MtranError(f"setting island.interval: the {setup.optimizer} optimizer has no population to migrate")
     if setup.backend != "cpu":
-        memory.check_device(mjm, cfg, len(setup.seeds), setup.optimizer, setup.backend)
-    sizes = pool_sizes(setup.backend, mjm, cfg)
-    ep = episode.make_episode(mjm, morph, cfg)
+        memory.check_device(mjm, t, len(setup.seeds), setup.optimizer, setup.backend)
+    sizes = pool_sizes(setup.backend, mjm, t)
+    ep = episode.make_episode(mjm, morph, t)
     sim = make_backend(setup.backend, mjm, ep, t.run.devices, sizes)
-    return sim, opt, _guarded(make_step(opt, sim, island, worlds.replicas(cfg, mjm, ep)), setup)
+    return sim, opt, _guarded(make_step(opt, sim, island, worlds.replicas(t, mjm, ep)), setup)
 
 
 def _optimizer_text(setup: Setup) -> str:
     """The optimizer's name; for the ES, what an even es.population evaluates (the mean and pairs: 1 + 2k)."""
-    n = S.typed(setup.cfg).es.population
+    n = setup.t.es.population
     m = es.evaluated(n)
     if setup.optimizer != "es" or m == n:
         return setup.optimizer
@@ -353,7 +351,7 @@ def _where(backend: str) -> str:
 def _continue(setup: Setup, loop: Loop, generations: int | None, resumed: bool, log) -> Loop:
     """A resumed run's generations checked; a run that stopped on its rule and is given more restarts;
     a finished one is said so (its report is written again)."""
-    total, done = S.typed(setup.cfg).ga.generations, loop.generation
+    total, done = setup.t.ga.generations, loop.generation
     if resumed and generations is not None and not bool(np.any(loop.active)) and done < total:
         loop.state = loop.state._replace(active=distributed.replicate(np.ones(len(setup.seeds), bool)))
         loop.stopped = ["generations"] * len(setup.seeds)

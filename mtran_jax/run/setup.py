@@ -98,64 +98,96 @@ def _differences(old: dict, new: dict) -> list[str]:
     return diffs
 
 
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """What a caller asks of a run (``evolve``'s keywords); everything is checked when the run is set up."""
+
+    config: str | Path | dict | morphology.Morphology | None = None  # a preset, a file, decoded JSON
+    out: str | Path | None = None  # the run folder (None: nothing written)
+    cfg: S.Settings | S.Typed | str | Path | None = None  # settings: a tree or part of one, a preset or file
+    seeds: list[int] | None = None  # None: run.seed
+    backend: str | None = None  # None: run.backend
+    optimizer: str | None = None  # None: run.optimizer
+    resume: str | Path | None = None  # a run folder to continue
+    generations: int | None = None  # ga.generations, also of a resumed run
+    force: bool = False  # replace what a run left in ``out``
+    time_limit: float | None = None  # seconds of wall time, then a checkpointed stop
+    live: tuple[str, ...] = ()  # live curves beside metrics.jsonl ("tensorboard")
+    progress: bool = False  # a progress bar
+    outputs: bool = True  # the report: best.json, playback, plots, robustness
+    video: bool = True  # the best gait's MP4 in the report
+
+
 @dataclasses.dataclass
 class Setup:
-    """What a run is made of, decided before anything is built."""
+    """What a run is made of, decided before anything is built; ``t`` the run's settings, checked once."""
 
     config_data: dict
-    cfg: S.Settings
+    t: S.Typed
     seeds: list[int]
     backend: str
     optimizer: str
     out: Path | None
     saved: dict | None = None  # a resumed run's config.json as it was on disk
 
+    @property
+    def cfg(self) -> S.Settings:
+        """The settings as the JSON tree config.json keeps."""
+        return self.t.tree
 
-def _resume_setup(resume, config, cfg, seeds, backend, optimizer, generations, held) -> Setup:
-    """The run in ``resume``, with what the caller changed on top; anything that matters is refused."""
-    out = Path(resume)
+
+def given_settings(spec: RunSpec) -> S.Typed | None:
+    """The settings the caller gave, whole and checked once (None: a resumed run keeps its own)."""
+    if spec.cfg is None and spec.resume is not None:
+        return None
+    return S.typed(S.complete(spec.cfg))
+
+
+def _generations(t: S.Typed, generations: int | None) -> S.Typed:
+    return t if generations is None else S.typed(S.override(t.tree, {"ga.generations": generations}))
+
+
+def _resume_setup(spec: RunSpec, given: S.Typed | None, held: list) -> Setup:
+    """The run in ``spec.resume``, with what the caller changed on top; anything that matters is refused."""
+    out = Path(spec.resume)
     if why := runfolder.not_a_run(out):
         raise MtranError(f"--resume {out}: {why}")
     frozen = read_json(out / "config.json")
     if distributed.is_primary():
         held.append(runfolder.Lock(out))
-    if cfg is None:
-        cfg_new = S.load(saved=frozen["settings"], source=f"--resume {out}: config.json")
-    else:
-        cfg_new = S.complete(cfg)
-    if generations is not None:
-        cfg_new = S.override(cfg_new, {"ga.generations": generations})
+    t = given or S.typed(S.load(saved=frozen["settings"], source=f"--resume {out}: config.json"))
+    t = _generations(t, spec.generations)
+    config = spec.config
     if config is not None and morphology.layout(config) != morphology.layout(frozen["configuration"]):
         raise MtranError(f"--resume {out}: the run was made with another configuration than {config}")
     new = _frozen(
         frozen["configuration"],
-        cfg_new,
-        S.check_seeds(seeds) if seeds else frozen["seeds"],
-        backend or frozen["backend"],
-        optimizer or frozen["optimizer"],
+        t.tree,
+        S.check_seeds(spec.seeds) if spec.seeds else frozen["seeds"],
+        spec.backend or frozen["backend"],
+        spec.optimizer or frozen["optimizer"],
     )
     diffs = _differences(frozen, new)
     if diffs:
         raise MtranError(f"--resume {out}: the run was made with other values of {', '.join(diffs)}")
-    return Setup(frozen["configuration"], cfg_new, frozen["seeds"], frozen["backend"], frozen["optimizer"], out, frozen)
+    return Setup(frozen["configuration"], t, frozen["seeds"], frozen["backend"], frozen["optimizer"], out, frozen)
 
 
-def _new_setup(config, out, cfg, seeds, backend, optimizer, generations, force, held) -> Setup:
+def _new_setup(spec: RunSpec, given: S.Typed, held: list) -> Setup:
     """A new run: everything checked (structure, settings, memory) before its folder is made."""
-    cfg = S.complete(cfg)
-    if generations is not None:
-        cfg = S.override(cfg, {"ga.generations": generations})
+    t = _generations(given, spec.generations)
+    config = spec.config
     config_data = morphology.read(config if config is not None else "four_legged")
-    t = S.typed(cfg)
-    seeds = S.check_seeds(seeds if seeds is not None else [t.run.seed])
-    optimizer = optimizer or t.run.optimizer
+    seeds = S.check_seeds(spec.seeds if spec.seeds is not None else [t.run.seed])
+    optimizer = spec.optimizer or t.run.optimizer
     optimizers.check(optimizer)
     morph = morphology.parse(config_data, _source(config_data, config))
     tree.check_depth(morph, tree.tree_root(morph, t.physics.root), t.physics.root)
-    memory.check(morph.num, cfg, len(seeds), optimizer)
+    memory.check(morph.num, t, len(seeds), optimizer)
+    out = spec.out
     if out is not None:
         out = Path(out)
         if distributed.is_primary():
             held.append(runfolder.claim(out))
-            runfolder.prepare(out, force)
-    return Setup(config_data, cfg, seeds, backends.pick(backend or t.run.backend), optimizer, out)
+            runfolder.prepare(out, spec.force)
+    return Setup(config_data, t, seeds, backends.pick(spec.backend or t.run.backend), optimizer, out)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import os
 
 from ..errors import MtranError
-from ..settings import Settings, control_steps, population, substeps
+from ..settings import Settings, control_steps, population, substeps, typed
 
 
 def host_bytes_per_individual(num: int, cfg: Settings) -> int:
@@ -47,7 +47,7 @@ def check_batch(num: int, cfg: Settings, n: int, what: str, fix: str) -> None:
     one, have = host_bytes_per_individual(num, cfg), physical_bytes()
     need = n * one
     if have is not None and need > 0.8 * have:
-        _episode_fits("one episode", one, cfg["episode"]["seconds"])  # one alone too long: not the population
+        _episode_fits("one episode", one, typed(cfg).episode.seconds)  # one alone too long: not the population
         raise MtranError(
             f"{what}: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
             f"this machine has {have / 2**30:,.1f} GiB: {fix}"
@@ -82,7 +82,7 @@ def check_device(mjm, cfg: Settings, runs: int, optimizer: str, backend: str) ->
 
     per = sum(np.asarray(x).nbytes for x in jax.tree.leaves(mjx.make_data(mjm)) if hasattr(x, "nbytes"))
     key, pop = population(cfg, optimizer)
-    replicas = cfg["fitness"]["replicas"]
+    replicas = typed(cfg).fitness.replicas
     n = pop * runs * replicas
     if 2 * per * n > 0.9 * have:
         also = " or fitness.replicas" if replicas > 1 else ""
