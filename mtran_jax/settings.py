@@ -21,6 +21,7 @@ from .backends import CHOICES as BACKENDS
 from .errors import MtranError
 from .ranges import MAGNITUDE, RANGES
 from .registry import Registry
+from .settings_doc import DOC
 
 Settings = dict[str, dict[str, Any]]
 INT32 = 2**31  # integer settings and seeds stay in JAX's int32: |value| < 2^31
@@ -51,10 +52,15 @@ def defaults() -> Settings:
 
 def _typed_classes() -> tuple[type, dict[str, type]]:
     """Frozen dataclasses generated from defaults.json: one per namespace (its keys, typed by their
-    default values), and ``Typed`` holding one of each and the checked tree it was made from (``tree``:
-    the JSON a run saves)."""
+    default values, each field's metadata its ``doc`` and ``range``), and ``Typed`` holding one of each
+    and the checked tree it was made from (``tree``: the JSON a run saves)."""
+
+    def field(key: str, v) -> tuple:  # each field with its meaning and its range or choices
+        allowed = CHOICES.get(key) or RANGES.get(key, (None, ""))[1]
+        return key.split(".")[1], type(v), dataclasses.field(metadata={"doc": DOC[key], "range": allowed})
+
     per = {
-        ns: dataclasses.make_dataclass(ns.title(), [(k, type(v)) for k, v in keys.items()], frozen=True)
+        ns: dataclasses.make_dataclass(ns.title(), [field(f"{ns}.{k}", v) for k, v in keys.items()], frozen=True)
         for ns, keys in defaults().items()
     }
     tree = ("tree", dict, dataclasses.field(repr=False, compare=False))
@@ -327,3 +333,30 @@ def control_steps(tree: Settings | Typed) -> int:
     """Control steps per episode (1000 for 15 s at 15 ms)."""
     tree = _tree(tree)
     return int(round(tree["episode"]["seconds"] / tree["episode"]["control_dt"]))
+
+
+HEAD = """# Settings
+
+Every setting: its key (`--set KEY=VALUE`, or `{namespace: {key: value}}` in a settings file), its
+default, what it may be (a value outside is refused in one line; every number also keeps
+|value| <= 1e12) and what it means. Written from the code (`python -m mtran_jax.settings >
+docs/settings.md`: `mtran_jax/settings_doc.py`, `defaults.json`, `ranges.py`); a test keeps this page in
+step with it.
+
+"""
+
+
+def page() -> str:
+    """docs/settings.md: the settings as a Markdown table (key, default, range or choices, meaning)."""
+    lines = ["| setting | default | may be | meaning |", "|---|---|---|---|"]
+    for ns, keys in defaults().items():
+        for k, v in keys.items():
+            key = f"{ns}.{k}"
+            allowed = ", ".join(CHOICES[key]) if key in CHOICES else RANGES.get(key, (None, ""))[1] or "any"
+            allowed = "true or false" if isinstance(v, bool) else allowed
+            lines.append(f"| `{key}` | {json.dumps(v)} | {allowed} | {DOC[key]} |")
+    return HEAD + "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":  # python -m mtran_jax.settings > docs/settings.md
+    print(page(), end="")

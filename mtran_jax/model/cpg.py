@@ -14,17 +14,17 @@ from ..settings import typed
 
 
 class CPGParams(NamedTuple):
-    """Table I constants."""
+    """Table I's constants, as the settings give them (their values are written once: defaults.json)."""
 
-    tau: float = 0.05
-    tau_prime: float = 0.6
-    beta: float = 1.5
-    a: float = 3.0
-    m1: float = 0.125
-    m2: float = 0.125
-    k: float = 8.0
-    w0: float = 2.5
-    u_e: float = 8.5
+    tau: float
+    tau_prime: float
+    beta: float
+    a: float
+    m1: float
+    m2: float
+    k: float
+    w0: float
+    u_e: float
 
 
 def params_from(settings) -> CPGParams:
