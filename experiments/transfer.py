@@ -170,6 +170,36 @@ def table(rows: list[dict], names: list[str]) -> str:
     return "\n".join(lines)
 
 
+def plot(rows: list[dict], names: list[str], path: Path) -> None:
+    """Per configuration, each cell (K, inputs) on the x axis: every gait's median over the fresh worlds
+    (filled) and its unperturbed fitness (hollow) on each backend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    configs = list(dict.fromkeys(r["gait"].split()[0] for r in rows))
+    fig, axes = plt.subplots(1, len(configs), figsize=(4.2 * len(configs), 3.8), dpi=100, squeeze=False)
+    for ax, config in zip(axes[0], configs, strict=True):
+        mine = [r for r in rows if r["gait"].split()[0] == config]
+        cells = list(dict.fromkeys((r["replicas"], r.get("sensory", "none")) for r in mine))
+        for b, (name, color) in enumerate(zip(names, ("C0", "C1", "C2", "C3"), strict=False)):
+            for r in mine:
+                x = cells.index((r["replicas"], r.get("sensory", "none"))) + 0.12 * (b - 1)
+                j = r["judged"][name]
+                ax.plot(x, j["worlds_fitness_median"], "o", color=color, label=name if r is mine[0] else None)
+                ax.plot(x, j["fitness"], "o", mfc="none", color=color, alpha=0.5)
+        ax.set_xticks(range(len(cells)), [f"K={k}\n{s}" for k, s in cells])
+        ax.set_title(config)
+        ax.set_ylabel("fitness (eq. 7)")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("each gait: median over the fresh worlds (filled), unperturbed (hollow)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def main(argv=None) -> dict:
     ap = Parser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("runs/transfer"))
@@ -207,6 +237,7 @@ def main(argv=None) -> dict:
         }
         (args.out / "transfer.json").write_text(json_text(doc, indent=1))
         (args.out / "transfer.md").write_text(table(rows, names) + "\n")
+        plot(rows, names, args.out / "transfer.png")
         print(json_text(rows[-1]), flush=True)
         return doc
 

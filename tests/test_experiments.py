@@ -309,6 +309,7 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
         j = r["judged"]["cpu"]
         assert j["worlds_valid"] == 3 and j["worlds_fitness_min"] <= j["worlds_fitness_median"]
     assert rows[2]["seconds_per_generation"] > 0 and (tmp_path / "transfer.md").exists()
+    assert (tmp_path / "transfer.png").stat().st_size > 10_000
     with pytest.raises(errors.MtranError, match="other values of seeds"):  # its runs are of seed 0, not 0-1
         transfer.main([*args, "--seeds", "0-1", "--sensory", "none"])
     assert rows[0]["judged"]["cpu"]["keeps_own"] is None  # where the shipped gait evolved was not given

@@ -1,6 +1,7 @@
 import jax.numpy as jnp
 import numpy as np
 
+from mtran_jax import settings
 from mtran_jax.model import fitness
 
 
@@ -37,7 +38,8 @@ def test_motor_law_is_what_mujoco_applies(two_module):
     loss reads that torque from the actuator force sensors."""
     import mujoco
 
-    _, mjm, ep, _ = two_module
+    _, mjm, ep, cfg = two_module
+    mot = settings.typed(cfg).motor
     d = mujoco.MjData(mjm)
     r = np.random.default_rng(0)
     for _ in range(5):
@@ -45,7 +47,7 @@ def test_motor_law_is_what_mujoco_applies(two_module):
         d.ctrl[:] = r.uniform(-1.5, 1.5, ep.num)
         mujoco.mj_forward(mjm, d)
         u = np.clip(d.ctrl, -ep.ctrl_limit, ep.ctrl_limit)
-        law = ep.stall_torque * u - (ep.stall_torque / ep.no_load_speed) * d.qvel[ep.dadr]
+        law = mot.stall_torque * u - (mot.stall_torque / mot.no_load_speed) * d.qvel[ep.dadr]
         np.testing.assert_allclose(d.actuator_force, law, rtol=1e-5, atol=1e-6)
         np.testing.assert_array_equal(d.sensordata[ep.force_adr : ep.force_adr + ep.num], d.actuator_force)
 

@@ -31,17 +31,20 @@ def _fields(m):
 
 def test_off_and_zero_sensor_weights_are_the_papers_cpg_bitwise():
     """The committed four-legged gait (3 s): the paper's model, the sensory model with a genome that has no
-    sensor weights, and one whose sensor weights are all 0 give the same metrics, bit for bit (cpu)."""
+    sensor weights, one whose sensor weights are all 0, and random sensor weights under zero gains give the
+    same metrics, bit for bit (cpu)."""
     morph, doc, g = fidelity.load_genomes(ROOT / "mtran_jax/gaits/four_legged_best.json", top=1)
     plain = settings.override(settings.load(saved=doc["settings"]), {"episode.seconds": 3.0})
     on = settings.override(plain, {"sensory.inputs": "attitude_gyro"})
+    deaf = settings.override(on, {"sensory.attitude_gain": 0.0, "sensory.gyro_gain": 0.0})
     zeros = g._replace(sensor=jnp.zeros((1, morph.num, genome.signals(on)), jnp.int8))
+    drawn = g._replace(sensor=jax.random.randint(jax.random.PRNGKey(5), zeros.sensor.shape, -1, 2).astype(jnp.int8))
     out = []
-    for cfg, gs in ((plain, g), (on, g), (on, zeros)):
+    for cfg, gs in ((plain, g), (on, g), (on, zeros), (deaf, drawn), (on, drawn)):
         sim = backend.make("cpu", *_built(morph, cfg))
         out.append(_fields(sim.evaluate(gs)))
         sim.close()
-    assert out[0] == out[1] == out[2]
+    assert out[0] == out[1] == out[2] == out[3] and out[4] != out[0]  # felt with its gains, it walks otherwise
     mjm, ep = _built(morph, on)
     one, traj = simulate.run(mjm, ep, jax.tree.map(lambda x: x[0], zeros))
     assert _fields(jax.tree.map(lambda x: np.asarray(x)[None], one)) == out[0]

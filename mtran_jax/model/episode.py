@@ -51,8 +51,6 @@ class Episode:
     count_from: int  # control step from which oscillations are counted (second half)
     height_limit: float
     speed_limit: float
-    stall_torque: float
-    no_load_speed: float
     ctrl_limit: float
     servo_kp: float  # playback position servo, per rad
     servo_kd: float  # per rad/s
@@ -90,8 +88,6 @@ def make_episode(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> Episo
         count_from=n_ctrl // 2,
         height_limit=ep.com_height_limit,
         speed_limit=ep.speed_limit,
-        stall_torque=mot.stall_torque,
-        no_load_speed=mot.no_load_speed,
         ctrl_limit=mot.ctrl_limit,
         servo_kp=mot.servo_kp,
         servo_kd=mot.servo_kd,
