@@ -139,6 +139,16 @@ def evolved(config: str, k: int, inputs: str, args, base) -> list[dict]:
     return rows
 
 
+def gait_file(out: Path, config: str, r: dict) -> Path:
+    """An evolved gait as a file ``mtran simulate --genome`` and the experiments replay (its structure,
+    genome and settings): ``gaits/<config>_K<k>_<inputs>_seed<s>.json``."""
+    path = out / "gaits" / f"{config}_K{r['replicas']}_{r['sensory']}_seed{r['seed']}.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    doc = {"configuration": config, "seed": r["seed"], "fitness": r["fitness_evolved"]}
+    path.write_text(json_text(doc | {"genome": genome.to_json(r["genome"]), "settings": r["cfg"]}, indent=1))
+    return path
+
+
 def with_own(judged: dict, own: str | None) -> dict:
     """Adds "keeps_own": each backend's median over the worlds against the unperturbed fitness on the
     backend the gait evolved on (where it was judged too)."""
@@ -265,6 +275,7 @@ def main(argv=None) -> dict:
                         "chaos": judge.chaos(morph, r["cfg"], r["genome"], r["seed"]),
                     }
                     rows.append(row | {"seconds_per_generation": r["seconds_per_generation"], "judged": judged})
+                    gait_file(args.out, config, r)
                     doc = save()
     judge.close()
     print(table(rows, names))

@@ -304,6 +304,10 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
     cells = [(r["gait"].split()[0], r["replicas"], r["sensory"]) for r in rows[1:]]
     assert cells == [("two_module", k, s) for s in ("none", "attitude") for k in (1, 2)]
     assert len(rows[3]["genome"]["sensor"][0]) == 3 and "sensor" not in rows[1]["genome"]
+    from mtran_jax.cli import fidelity
+
+    _, doc3, g3 = fidelity.load_best(tmp_path / "gaits" / "two_module_K1_attitude_seed0.json")  # replayable
+    assert doc3["settings"]["sensory"]["inputs"] == "attitude" and g3.sensor.shape == (4, 3)
     assert all(r["chaos"]["draws"] == 4 for r in rows) and "| attitude |" in (tmp_path / "transfer.md").read_text()
     for r in rows:
         j = r["judged"]["cpu"]
