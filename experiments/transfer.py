@@ -5,8 +5,8 @@ paper's, ``none``, or one that feels its blocks, ``sensory.inputs``), a batch of
 (K = 1: one unperturbed episode per genome, the paper's rule; K > 1: the K perturbed worlds of
 ``mtran_jax.sim.worlds`` per genome, scored by ``--stat``); each seed's best gait is then evaluated on every
 backend of ``--eval-backends``, unperturbed and on ``--worlds`` fresh perturbed worlds (a key no run
-drew from). Reported per gait and backend: the unperturbed fitness, the median / q25 / min fitness over
-the fresh worlds and their ratio to the unperturbed fitness on the same backend ("keeps") and on the
+drew from). Reported per gait and backend: the unperturbed fitness, the median / q25 / q10 / min fitness
+over the fresh worlds and their ratio to the unperturbed fitness on the same backend ("keeps") and on the
 backend the gait evolved on ("keeps_own"), speed median and spread, the chaos spread on the cpu backend
 (``robustness.chaos`` copies, initial states scaled by 1 +- ``robustness.chaos_scale``); per run the cost of
 a generation.
@@ -84,6 +84,7 @@ class Judge:
                 "fitness": f0,
                 "speed_cm_s": 100 * float(one.speed[0]),
                 "worlds_fitness_median": float(np.median(f)),
+                "worlds_fitness_q10": float(np.quantile(f, 0.1)),
                 "worlds_fitness_q25": float(np.quantile(f, 0.25)),
                 "worlds_fitness_min": float(f.min()),
                 "keeps": float(np.median(f) / f0) if f0 > 0 else None,
