@@ -57,7 +57,10 @@ BAD = [
     (["evolve", "two_module", "--seeds", ""], "--seeds ''"),
     (["evolve", "two_module", "--seed", "5", "--seeds", "0-1"], "give --seed or --seeds, not both"),
     (["simulate", "two_module", "--seed", "1", "--genome", THREAD_BEST, "--out", "/tmp/s"], "--seed draws a random"),
-    (["evolve", "two_module", "--settings", "calibratd"], "no settings preset of that name (calibrated, fig5_fit)"),
+    (
+        ["evolve", "two_module", "--settings", "calibratd"],
+        "no settings preset of that name (calibrated, fig5_fit, robust)",
+    ),
     (["evolve", "two_module", "--backend", "warp", "--deterministic"], "not bitwise repeatable"),
     (["evolve", "two_module", "--set", "run.backend=warp", "--deterministic"], "not bitwise repeatable"),
     (["evolve", "two_module", "--backend", "vortex"], "invalid choice: 'vortex'"),
@@ -275,6 +278,15 @@ def test_the_calibrated_settings_preset_changes_only_the_motor(tmp_path):
     assert cli.main(["export-mjcf", "two_module", "--settings", "calibrated", "--out", str(xml)]) == 0
     m = mujoco.MjModel.from_xml_path(str(xml))
     assert m.actuator_biasprm[0, 2] == pytest.approx(-1.9 / 3.14159265, rel=1e-5)  # tau = Ts u - (Ts/w0) omega
+
+
+def test_the_robust_settings_preset_turns_on_replicas_only():
+    from mtran_jax import settings
+
+    base, rob = settings.defaults(), settings.from_file("robust")
+    changed = {f"{ns}.{k}" for ns in base for k in base[ns] if base[ns][k] != rob[ns][k]}
+    assert changed == {"fitness.replicas"} and rob["fitness"]["replicas"] == 8
+    assert rob["fitness"]["replica_stat"] == "mean" and rob["sensory"]["inputs"] == "none"
 
 
 @pytest.mark.parametrize("value,expected", [(None, True), ("0", False)])

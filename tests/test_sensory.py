@@ -165,3 +165,14 @@ def test_bad_sensory_input_is_one_line():
             genome.from_json(doc | {"sensor": bad}, 4)
     with pytest.raises(MtranError, match=r"sensor\[1\]\[2\] = True: not a JSON number"):
         genome.from_json(doc | {"sensor": [[0, 0, 0], [0, 0, True]] * 2}, 4)
+
+
+def test_every_shipped_best_gait_has_its_robustness_record_and_the_robust_wheel_replays_it():
+    for path in sorted((ROOT / "mtran_jax/gaits").glob("*_best.json")):
+        rec = fidelity.load_best(path)[1]["robustness"]
+        assert rec["worlds"] == 16 and rec["backend"] == "cpu" and 0 < rec["share"], path.name
+    morph, doc, g = fidelity.load_best(ROOT / "mtran_jax/gaits/wheel_robust_best.json")
+    cfg = settings.load(saved=doc["settings"])
+    assert cfg["fitness"]["replicas"] == 8  # evolved over 8 worlds; its record's nominal is the plain episode
+    m, _ = simulate.run(*_built(morph, cfg), g)
+    assert float(m.fitness) == doc["robustness"]["nominal"]
