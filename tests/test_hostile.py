@@ -1,8 +1,10 @@
 """Hostile input: every reader and setting ends bad input with one line (an MtranError naming the file,
 key or range), never another exception: one test per class of bad input, with cases of our own."""
 
+import dataclasses
 import json
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +12,7 @@ from hypothesis import given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
-from mtran_jax import settings
+from mtran_jax import settings, settings_doc
 from mtran_jax.errors import MtranError
 from mtran_jax.robot import morphology
 from mtran_jax.run import runner
@@ -410,3 +412,13 @@ def test_every_number_setting_has_a_range_and_a_magnitude_bound():
         if isinstance(settings.defaults()[key.split(".")[0]][key.split(".")[1]], float):
             with pytest.raises(MtranError, match=re.escape(f"setting {key}: 1e+308 is out of range")):
                 settings.override(settings.defaults(), {key: 1e308})
+
+
+def test_every_setting_is_documented_once_and_the_page_is_in_step():
+    keys = {f"{ns}.{k}" for ns, d in settings.defaults().items() for k in d}
+    assert set(settings_doc.DOC) == keys  # none missing, none stale
+    page = (Path(__file__).parent.parent / "docs" / "settings.md").read_text()
+    assert page == settings.page(), "docs/settings.md: python -m mtran_jax.settings > docs/settings.md"
+    ga = {f.name: f.metadata for f in dataclasses.fields(type(settings.typed(settings.defaults()).ga))}
+    assert ga["s_rate"]["doc"] == settings_doc.DOC["ga.s_rate"] and ga["s_rate"]["range"] == "must be in (0, 1)"
+    assert dataclasses.fields(type(settings.typed(settings.defaults()).sensory))[0].metadata["range"][0] == "none"
