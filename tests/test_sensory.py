@@ -160,6 +160,9 @@ def test_bad_sensory_input_is_one_line():
     assert len(doc["sensor"][0]) == 3 and genome.from_json(doc, 4).sensor.shape == (4, 3)
     with pytest.raises(MtranError, match="sensor weights for 3 body signals, but the settings have sensory.inputs=no"):
         genome.check_signals(genome.from_json(doc, 4), 0)
+    morph = morphology.load("two_module")
+    with pytest.raises(MtranError, match="sensor weights for 3 body signals"):  # any replay, not only simulate's
+        fidelity.evaluate(morph, settings.override(base, {"episode.seconds": 0.15}), g)
     for bad, why in (([[2, 0, 0]] * 4, r"sensor\[0\]\[0\] = 2: must be -1, 0 or 1"), ([[0, 0]] * 4, "sensor shape")):
         with pytest.raises(MtranError, match=why):
             genome.from_json(doc | {"sensor": bad}, 4)

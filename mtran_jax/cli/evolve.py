@@ -114,7 +114,7 @@ def _go_on(out: Path) -> str:
 
 
 def cmd_evolve(args) -> int:
-    from ..run import distributed, runner
+    from ..run import distributed, runner, signals
 
     backend = _intended_backend(args)
     if backend == "cpu":
@@ -130,8 +130,9 @@ def cmd_evolve(args) -> int:
     if args.time_limit is not None and not 0 < args.time_limit < float("inf"):
         raise MtranError(f"--time-limit {args.time_limit}: expected a positive number of seconds")
     out = Path(args.resume or args.out or f"runs/{Path(str(args.config or DEFAULT_JOB['config'])).stem}")
-    args.signals.say = lambda s: log(f"mtran evolve: {s}")
-    args.signals.on_abort.append(lambda: print(f"mtran evolve: stopped at once: {_go_on(out)}", file=sys.stderr))
+    primary = distributed.is_primary()  # the signal lines go to the descriptor: sys.stderr may be redirected
+    args.signals.say = lambda s: primary and signals.stderr_line(f"mtran evolve: {s}")
+    args.signals.on_abort.append(lambda: signals.stderr_line(f"mtran evolve: stopped at once: {_go_on(out)}"))
     try:
         res = _resume(args, log) if args.resume else _new_run(args, log)
     except KeyboardInterrupt:  # during start-up: the last complete checkpoint stays

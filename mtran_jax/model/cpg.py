@@ -82,6 +82,7 @@ def body_feedback(gain: jax.Array, sensor: jax.Array, signals: jax.Array) -> jax
 def step(p: CPGParams, state, weights, angle, nominal, dt: float, extra=None):
     """One 15 ms control step: RK4 with the current joint angles (``extra``: body feedback added to f1);
     returns (state, output)."""
-    f1 = feedback(p, angle, nominal) if extra is None else feedback(p, angle, nominal) + extra
+    f1 = feedback(p, angle, nominal)
+    f1 = f1 if extra is None else f1 + extra
     state = rk4_step(p, state, weights.astype(state.dtype), f1, dt)
     return state, output(p, state)

@@ -30,7 +30,7 @@ import numpy as np
 from ..robot.morphology import Morphology
 from ..settings import SENSOR_AXES, Settings, control_steps, sensor_inputs, substeps, typed
 from . import cpg, fitness
-from .genome import Genome
+from .genome import Genome, check_signals
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -104,7 +104,7 @@ def _senses(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> dict:
     inputs, t = sensor_inputs(cfg), typed(cfg).sensory
     if not inputs:
         return {}
-    blocks = [f"{m.name}_{half}" for m in morph.modules for half in ("active", "passive")]
+    blocks = morph.body_names()
     adr = [[int(mjm.sensor(f"{b}_{i}").adr[0]) + k for i in inputs for k in range(SENSOR_AXES)] for b in blocks]
     gain = [getattr(t, f"{i}_gain") for i in inputs for _ in range(SENSOR_AXES)]
     return {"sense_adr": np.array(adr), "sense_gain": np.array(gain, np.float32)}
@@ -150,6 +150,7 @@ def crossing(sign: jax.Array, out: jax.Array):
 def control(ep: Episode, genome: Genome, carry: Carry, sensed: Sensed, t: jax.Array):
     """One 15 ms control step: RK4 of eqs (1)-(4) on the measured angles (and, with sensory inputs, the
     body's signals through the genome's sensor weights), motor voltage (5)."""
+    check_signals(genome, 0 if ep.sense_adr is None else ep.sense_adr.shape[-1])  # at trace time: shapes
     extra = None  # a genome without sensor weights feels nothing
     if ep.sense_adr is not None and genome.sensor is not None:
         extra = cpg.body_feedback(jnp.asarray(ep.sense_gain), genome.sensor, sensed.signals)

@@ -62,8 +62,7 @@ class _Writer:
         self.inputs = sensor_inputs(cfg)
 
     def name(self, node: int) -> str:
-        m = self.morph.modules[node // 2]
-        return f"{m.name}_{'active' if node % 2 == 0 else 'passive'}"
+        return self.morph.body_names()[node]
 
     def joint(self, node: int, pos, axis, indent: str) -> None:
         jn = self.morph.joint_names()[node]

@@ -100,6 +100,10 @@ class Morphology:
     def blocks(self) -> list[Block]:
         return [self.block(i, k) for i in range(len(self.modules)) for k in ("active", "passive")]
 
+    def body_names(self) -> list[str]:
+        """The MJCF body of each block, in CPG order: block ``i`` is the one joint ``i`` turns."""
+        return [f"{m.name}_{k}" for m in self.modules for k in ("active", "passive")]
+
     def joint_names(self) -> list[str]:
         return [f"{m.name}_j{j}" for m in self.modules for j in (0, 1)]
 

@@ -119,6 +119,13 @@ class Interrupts:
         self.old = {}
 
 
+def stderr_line(text: str) -> None:
+    """``text`` as one line on file descriptor 2 in one write: the watcher thread's lines must not go
+    through ``sys.stderr``, which the main thread may have redirected meanwhile (a checkpoint's writer
+    is silenced that way)."""
+    os.write(2, f"{text}\n".encode())
+
+
 def _interrupt(sig, frame):
     raise KeyboardInterrupt
 
