@@ -228,12 +228,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--best", nargs="*", type=Path, default=[], help="best.json gaits to judge as well")
     ap.add_argument("--best-backend", choices=backends.NAMES, help="the backend the --best gaits evolved on")
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting on top (repeatable)")
     args = ap.parse_args(argv)
     if args.generations == 0 and not args.best:  # it would judge nothing and write an empty table
         raise MtranError("--generations 0 judges the --best gaits only: give --best, or generations to evolve")
     args.out.mkdir(parents=True, exist_ok=True)
     names = [b for b in args.eval_backends if b != "warp" or backends.warp_available()]
-    base = settings.load(args.settings)
+    base = settings.override(settings.load(args.settings), args.set)
     rows = []
 
     def save() -> dict:  # after every gait: a call cut short keeps what it judged
@@ -243,6 +244,7 @@ def main(argv=None) -> dict:
                 k: getattr(args, k) for k in ("population", "generations", "seconds", "stat", "seeds", "worlds")
             },
             "settings_preset": args.settings,
+            "set": args.set,
             "evolved_on": args.backend,
             "rows": rows,
         }
@@ -256,7 +258,8 @@ def main(argv=None) -> dict:
     for path in args.best:
         morph, saved, g = fidelity.load_genomes(path, top=1)
         cfg = settings.override(
-            settings.load(args.settings, saved=saved.get("settings")), {"episode.seconds": args.seconds}
+            settings.override(settings.load(args.settings, saved=saved.get("settings")), args.set),
+            {"episode.seconds": args.seconds},
         )
         g1 = jax.tree.map(lambda x: np.asarray(x[0]), g)
         judged = with_own(judge(morph, cfg, g1), args.best_backend)

@@ -40,6 +40,7 @@ CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
     "run.backend": BACKENDS,
     "fitness.replica_stat": ("mean", "min", "q10", "q25", "q50", "q75"),  # over the replicas' fitness
     "sensory.inputs": ("none", "attitude", "gyro", "attitude_gyro"),  # what each CPG feels of its block
+    "sensory.start": ("random", "zero"),  # the first generation's sensor weights
 }
 SENSOR_AXES = 3  # each input is a 3-axis reading in the block's frame
 

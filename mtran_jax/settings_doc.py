@@ -20,6 +20,8 @@ DOC = {
     "sensory.inputs": "what each CPG feels of its block besides its joint angle (ours; none: the paper's CPG)",
     "sensory.attitude_gain": "gain of the attitude reading (the up direction in the block's frame) in f1",
     "sensory.gyro_gain": "gain of the gyro reading (rad/s, in the block's frame) in f1",
+    "sensory.start": "the first generation's sensor weights: random over {-1, 0, 1}, or zero (the paper's CPG, "
+    "the feedback entering by mutation)",
     "motor.stall_torque": "the servo's stall torque, N m (Table III: 1.9)",
     "motor.no_load_speed": "the servo's speed at no load, rad/s (Table III: 0.5π)",
     "motor.ctrl_limit": "the largest motor voltage (CPG output) the actuator takes",

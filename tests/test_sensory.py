@@ -105,6 +105,16 @@ def test_the_sensor_weights_evolve_as_ternary_genes_and_leave_the_papers_draws_a
     assert pop.sensor.dtype == jnp.int8 and set(np.unique(pop.sensor)) <= {-1, 0, 1}
     assert len({np.asarray(s).tobytes() for s in pop.sensor}) > 1  # crossover and mutation reach them
     assert ga.make_config(on, genome.allowed(morph.num)).n_signals == 3
+    zero = settings.override(on, {"sensory.start": "zero"})  # the paper's CPG at first, feedback by mutation
+    opt = optimizers.make("ga", zero, morph)
+    state = opt.init(jax.random.PRNGKey(0))
+    first = opt.ask(state)
+    assert not np.any(first.sensor) and np.array_equal(first.weights, opt.ask(opt.init(jax.random.PRNGKey(0))).weights)
+    np.testing.assert_array_equal(genome.population(jax.random.PRNGKey(3), 12, morph.num, zero).init, p_on.init)
+    for _ in range(3):
+        state = opt.tell(state, first, jnp.arange(12.0))
+        first = opt.ask(state)
+    assert np.any(first.sensor)
 
 
 @pytest.mark.slow

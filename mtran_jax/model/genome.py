@@ -31,9 +31,10 @@ def bounds(settings) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def random(key: jax.Array, lo, hi, mask, n_signals: int = 0) -> Genome:
+def random(key: jax.Array, lo, hi, mask, n_signals: int = 0, start: str = "random") -> Genome:
     """One random genome: weights uniform over {-1, 0, 1} where ``mask`` allows, states
-    uniform in [lo, hi] (§III-D-2); ``n_signals``: sensor weights uniform over {-1, 0, 1} too."""
+    uniform in [lo, hi] (§III-D-2); ``n_signals``: sensor weights uniform over {-1, 0, 1} too, or 0
+    (``start="zero"``: the paper's CPG at first, the feedback entering by mutation)."""
     k_w, k_i = jax.random.split(key)
     num = mask.shape[0]
     weights = jax.random.randint(k_w, (num, num), -1, 2).astype(jnp.int8) * jnp.asarray(mask, jnp.int8)
@@ -41,6 +42,7 @@ def random(key: jax.Array, lo, hi, mask, n_signals: int = 0) -> Genome:
     sensor = None  # drawn from a key of its own: the paper's genome draws stay as they were
     if n_signals:
         sensor = jax.random.randint(jax.random.fold_in(key, 2), (num, n_signals), -1, 2).astype(jnp.int8)
+        sensor = jnp.zeros_like(sensor) if start == "zero" else sensor
     return Genome(weights.astype(jnp.int8), init, sensor)
 
 
@@ -69,8 +71,8 @@ def population(key: jax.Array, size: int, num: int, settings, mask=None) -> Geno
     """``size`` random genomes of ``num`` CPGs."""
     lo, hi = bounds(settings)
     mask = allowed(num) if mask is None else mask
-    n = signals(settings)
-    return jax.vmap(lambda k: random(k, lo, hi, mask, n))(jax.random.split(key, size))
+    n, start = signals(settings), typed(settings).sensory.start
+    return jax.vmap(lambda k: random(k, lo, hi, mask, n, start))(jax.random.split(key, size))
 
 
 def to_json(g: Genome) -> dict:

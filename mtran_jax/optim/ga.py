@@ -37,6 +37,7 @@ class GAConfig(NamedTuple):
     mask: np.ndarray  # (num, num) int8: which weights evolve
     mirror: tuple | None = None  # (perm, half) for the symmetric GA of §V-A, else None
     n_signals: int = 0  # body signals per CPG (sensory inputs): the genome's sensor weights evolve too
+    sensor_start: str = "random"  # the first generation's sensor weights (``sensory.start``)
 
 
 class GAState(NamedTuple):
@@ -68,6 +69,7 @@ def make_config(cfg: Settings, mask: np.ndarray, mirror: tuple | None = None) ->
         mask=np.asarray(mask, np.int8),
         mirror=mirror,
         n_signals=n_signals,
+        sensor_start=t.sensory.start,
     )
 
 
@@ -170,7 +172,7 @@ def reproduce(key: jax.Array, population: Genome, fitness: jax.Array, cfg: GACon
 
 def init(key: jax.Array, cfg: GAConfig) -> GAState:
     k_pop, k_next = jax.random.split(key)
-    pop = jax.vmap(lambda k: G.random(k, cfg.lo, cfg.hi, cfg.mask, cfg.n_signals))(
+    pop = jax.vmap(lambda k: G.random(k, cfg.lo, cfg.hi, cfg.mask, cfg.n_signals, cfg.sensor_start))(
         jax.random.split(k_pop, cfg.population)
     )
     return GAState(_constrain(pop, cfg), k_next)
