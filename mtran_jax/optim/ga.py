@@ -47,6 +47,7 @@ class GAState(NamedTuple):
 
 SYMMETRIC = True  # evolves §V-A's symmetric network (make_config's mirror)
 SENSORY = True  # evolves the sensor weights of sensory inputs (the genome's ternary genes)
+UNBATCHED = True  # one run's ask and tell give the same values with or without the runs axis
 
 
 def make_config(cfg: Settings, mask: np.ndarray, mirror: tuple | None = None) -> GAConfig:

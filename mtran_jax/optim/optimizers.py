@@ -1,6 +1,7 @@
 """The optimizers behind one interface: ``init(key)``, ``ask(state)``, ``tell(state, pop, fitness)``
 per run (vmapped over runs by the loop), and the capabilities an optimizer declares: ``migrate``
-(the island model over the runs' axis; None where it has no population to exchange).
+(the island model over the runs' axis; None where it has no population to exchange) and ``unbatched``
+(a single run may be compiled without the runs axis, its values the same: the GA's).
 
 ``ga`` is the paper's GA (§III-D); ``es`` an OpenAI-ES with optax, for comparison; ``evosax:NAME``
 any of evosax's strategies (``strategies``). The loop keeps the
@@ -53,6 +54,7 @@ class Optimizer(NamedTuple):
     ask: Ask
     tell: Tell
     migrate: Migrate | None = None  # None: no population to exchange (no islands)
+    unbatched: bool = False  # one run may drop the runs axis: its values do not depend on it
 
 
 def network_mask(morph: Morphology, network: str) -> np.ndarray:
@@ -67,7 +69,10 @@ def network_mask(morph: Morphology, network: str) -> np.ndarray:
     return mask
 
 
-OPTIMIZERS = {"ga": ga, "es": es}  # each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC, SENSORY
+OPTIMIZERS = {
+    "ga": ga,
+    "es": es,
+}  # each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC, SENSORY, UNBATCHED
 
 
 def check(name: str) -> None:
@@ -102,4 +107,5 @@ def make(name: str, cfg, morph: Morphology) -> Optimizer:
         functools.partial(mod.ask, cfg=c),
         functools.partial(mod.tell, cfg=c),
         getattr(mod, "migrate", None),
+        getattr(mod, "UNBATCHED", False),
     )

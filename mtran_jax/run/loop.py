@@ -87,13 +87,27 @@ def generation_metrics(m: fitness.Metrics) -> dict:
     }
 
 
+def over_runs(fn: Callable, unbatched: bool = False) -> Callable:
+    """``fn`` of one run over the leading (runs) axis: ``jax.vmap``, or, for a single run of an optimizer
+    whose values do not depend on it (``Optimizer.unbatched``), the call itself: XLA compiles the
+    unbatched program in about half the time."""
+    batched = jax.vmap(fn)
+
+    def run(*args):
+        if not unbatched or jax.tree.leaves(args)[0].shape[0] != 1:
+            return batched(*args)
+        one = fn(*jax.tree.map(lambda x: x[0], args))
+        return jax.tree.map(lambda x: x[None], one)
+
+    return run
+
+
 def make_step(opt: optimizers.Optimizer, backend, island: tuple[int, int] = (0, 0), replicas=None) -> Callable:
     """generation_step(state) -> (state, metrics): evaluate, reproduce, keep the best. The metrics'
     ``overflow``: individuals whose simulation dropped contacts or constraint rows (warp). With
     ``replicas`` (``worlds.Replicas``), each genome's metrics are those of its K perturbed worlds,
     drawn from each run's optimizer key and aggregated by the replica statistic."""
-    ask = jax.vmap(opt.ask)
-    tell = jax.vmap(opt.tell)
+    ask, tell = over_runs(opt.ask, opt.unbatched), over_runs(opt.tell, opt.unbatched)
 
     def population(state: RunState):
         pop = ask(state.opt)
@@ -141,9 +155,11 @@ def make_step(opt: optimizers.Optimizer, backend, island: tuple[int, int] = (0, 
 def init_state(opt: optimizers.Optimizer, seeds: list[int], num: int) -> RunState:
     """Every run's start: its optimizer state from ``PRNGKey(seed)``, as it would be alone."""
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
-    ostate = jax.vmap(opt.init)(keys)
+    ostate = over_runs(opt.init, opt.unbatched)(keys)
     r = len(seeds)
-    sensor = jax.eval_shape(jax.vmap(opt.ask), ostate).sensor  # sensory inputs: the best has sensor weights too
+    sensor = jax.eval_shape(
+        over_runs(opt.ask, opt.unbatched), ostate
+    ).sensor  # sensory inputs: the best has sensor weights too
     sensor = None if sensor is None else jnp.zeros((r, num, sensor.shape[-1]), jnp.int8)
     best = Genome(jnp.zeros((r, num, num), jnp.int8), jnp.zeros((r, num, 4), jnp.float32), sensor)
     return RunState(ostate, jnp.int32(0), best, jnp.full((r,), fitness.WORST - 1.0, jnp.float32), jnp.ones((r,), bool))
