@@ -299,6 +299,7 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
     args += ["--generations", "1", "--seconds", "0.3", "--worlds", "3", "--eval-backends", "cpu", "--backend", "cpu"]
     from mtran_jax import errors
 
+    args += ["--set", "sensory.attitude_gain=2"]
     doc = transfer.main([*args, "--best", str(GAITS / "thread.json"), "--sensory", "none", "attitude"])
     rows = doc["rows"]
     cells = [(r["gait"].split()[0], r["replicas"], r["sensory"]) for r in rows[1:]]
@@ -308,6 +309,7 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
 
     _, doc3, g3 = fidelity.load_best(tmp_path / "gaits" / "two_module_K1_attitude_seed0.json")  # replayable
     assert doc3["settings"]["sensory"]["inputs"] == "attitude" and g3.sensor.shape == (4, 3)
+    assert doc3["settings"]["sensory"]["attitude_gain"] == 2.0 and doc["set"] == ["sensory.attitude_gain=2"]
     assert all(r["chaos"]["draws"] == 4 for r in rows) and "| attitude |" in (tmp_path / "transfer.md").read_text()
     for r in rows:
         j = r["judged"]["cpu"]
