@@ -45,3 +45,9 @@ def mjx_backend(two_module):
 @pytest.fixture(scope="session")
 def mjx_evaluate(mjx_backend):
     return mjx_backend.evaluate
+
+
+def pytest_collection_modifyitems(config, items):
+    """The end-to-end tests (marked slow) first, in file order: on a few workers the longest start
+    early and the short ones fill in around them, so that the workers finish together."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

@@ -119,7 +119,7 @@ SCRIPT_BAD = [  # the benchmark and experiment scripts (run from the checkout) e
         "these figures are of configuration (a), four_legged",  # its CPGs 6 and 8, its legs: an IndexError
     ),
     (["experiments/fig8_tables.py", "--configs", "wheel", "wheel"], "argument --configs: wheel given twice"),
-    (["experiments/transfer.py", "--set", "a=1"], "--set a=1 (did you mean --settings?"),  # not a file 'a=1'
+    (["experiments/transfer.py", "--set", "a=1"], "unknown setting 'a' (did you mean cpg.a, fitness.a?)"),
     (["experiments/transfer.py", "--generations", "0"], "--generations 0 judges the --best gaits only"),  # empty table
     (
         ["experiments/fig8_tables.py", "--set", "ga.s_rate=0.2", "--set", "ga.s_rate = 0.3"],
