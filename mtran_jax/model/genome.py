@@ -40,9 +40,10 @@ def random(key: jax.Array, lo, hi, mask, n_signals: int = 0, start: str = "rando
     weights = jax.random.randint(k_w, (num, num), -1, 2).astype(jnp.int8) * jnp.asarray(mask, jnp.int8)
     init = jax.random.uniform(k_i, (num, 4), jnp.float32, jnp.asarray(lo), jnp.asarray(hi))
     sensor = None  # drawn from a key of its own: the paper's genome draws stay as they were
-    if n_signals:
+    if n_signals and start == "zero":
+        sensor = jnp.zeros((num, n_signals), jnp.int8)
+    elif n_signals:
         sensor = jax.random.randint(jax.random.fold_in(key, 2), (num, n_signals), -1, 2).astype(jnp.int8)
-        sensor = jnp.zeros_like(sensor) if start == "zero" else sensor
     return Genome(weights.astype(jnp.int8), init, sensor)
 
 

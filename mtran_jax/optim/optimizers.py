@@ -69,10 +69,8 @@ def network_mask(morph: Morphology, network: str) -> np.ndarray:
     return mask
 
 
-OPTIMIZERS = {
-    "ga": ga,
-    "es": es,
-}  # each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC, SENSORY, UNBATCHED
+# each module: make_config, init, ask, tell; optionally migrate, SYMMETRIC, SENSORY, UNBATCHED
+OPTIMIZERS = {"ga": ga, "es": es}
 
 
 def check(name: str) -> None:

@@ -157,9 +157,8 @@ def init_state(opt: optimizers.Optimizer, seeds: list[int], num: int) -> RunStat
     keys = jnp.stack([jax.random.PRNGKey(s) for s in seeds])
     ostate = over_runs(opt.init, opt.unbatched)(keys)
     r = len(seeds)
-    sensor = jax.eval_shape(
-        over_runs(opt.ask, opt.unbatched), ostate
-    ).sensor  # sensory inputs: the best has sensor weights too
+    # sensory inputs: the best has sensor weights too
+    sensor = jax.eval_shape(over_runs(opt.ask, opt.unbatched), ostate).sensor
     sensor = None if sensor is None else jnp.zeros((r, num, sensor.shape[-1]), jnp.int8)
     best = Genome(jnp.zeros((r, num, num), jnp.int8), jnp.zeros((r, num, 4), jnp.float32), sensor)
     return RunState(ostate, jnp.int32(0), best, jnp.full((r,), fitness.WORST - 1.0, jnp.float32), jnp.ones((r,), bool))
