@@ -123,7 +123,7 @@ def main(argv=None) -> dict:
     morph, mjm, ep = setup(args.config, cfg)
     sizes = runner.pool_sizes(backend, mjm, cfg)
     sim = runner.make_backend(backend, mjm, ep, sizes=sizes)
-    opt = optimizers.make(settings.typed(cfg).run.optimizer, cfg, morph)
+    opt = optimizers.make(cfg.run.optimizer, cfg, morph)
     state = loop.init_state(opt, [0], morph.num)
     pop = jax.jit(jax.vmap(opt.ask))(state.opt)
     parts = {}
@@ -148,7 +148,7 @@ def main(argv=None) -> dict:
         "population": args.population,
         "episode_seconds": args.seconds,
         "settings": args.set,
-        "physics_steps_per_generation": steps * settings.typed(cfg).fitness.replicas,
+        "physics_steps_per_generation": steps * cfg.fitness.replicas,
         "parts": parts,
         "share_of_step": {k: parts[k]["steady_s"] / parts["step"]["steady_s"] for k in parts},
         "note": "steady_s: best of the repeats after a first call; loop: the median wall between generation "

@@ -33,7 +33,7 @@ def one(args, optimizer: str, seeds: list[int]) -> dict:
     cfg = settings.override(
         settings.defaults(),
         {
-            settings.population(settings.defaults(), optimizer)[0]: args.population,
+            settings.defaults().population(optimizer)[0]: args.population,
             "ga.generations": args.generations,
             "episode.seconds": args.seconds,
         },

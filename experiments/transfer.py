@@ -42,7 +42,7 @@ FRESH_KEY = 2**31 - 7  # the fresh worlds' key: no run's optimizer key folds int
 
 
 def fresh_worlds(cfg, mjm, ep, count: int) -> worlds.World:
-    r = worlds.ranges(settings.typed(cfg).perturb, ep.control_dt)
+    r = worlds.ranges(cfg.perturb, ep.control_dt)
     return worlds.for_generation(jax.random.PRNGKey(FRESH_KEY), r, count, ep.num, mjm.nbody, ep.n_ctrl)
 
 
@@ -55,7 +55,7 @@ class Judge:
 
     def physics(self, morph, cfg):  # the replica settings change the run, not the model or the episode
         fit = {k: v for k, v in cfg["fitness"].items() if k not in ("replicas", "replica_stat")}
-        key = (repr(morph), json.dumps(cfg | {"fitness": fit}, sort_keys=True))
+        key = (repr(morph), json.dumps(cfg.tree | {"fitness": fit}, sort_keys=True))
         if key not in self.made:
             mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
             ep = episode.make_episode(mjm, morph, cfg)

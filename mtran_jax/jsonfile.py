@@ -5,6 +5,7 @@ import json
 import math
 import os
 import stat
+from collections.abc import Mapping
 from pathlib import Path
 
 from .errors import MtranError
@@ -98,7 +99,7 @@ def json_text(doc, **kw) -> str:
 def _finite(x):
     if isinstance(x, float):
         return x if math.isfinite(x) else None
-    if isinstance(x, dict):
+    if isinstance(x, Mapping):  # a dict, or the settings (a read-only mapping of their JSON tree)
         return {k: _finite(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
         return [_finite(v) for v in x]

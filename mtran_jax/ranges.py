@@ -1,7 +1,16 @@
 """The range of every number setting: key -> (test, what the test asks), and the magnitude every number
-setting keeps (``settings.validate`` applies both; the rules between settings stay there)."""
+setting keeps (``settings.validate`` applies both; the rules between settings stay there); and the
+seeds a batch of runs may have."""
 
 from __future__ import annotations
+
+import numbers
+from typing import Any
+
+from .errors import MtranError
+
+INT32 = 2**31  # integer settings and seeds stay in JAX's int32: |value| < 2^31
+MAX_SEEDS = 100_000  # runs in one batch (each writes its own seed_<S>/ folder)
 
 _POSITIVE = (lambda v: v > 0, "must be positive")
 _ANY = (lambda v: True, "")  # only the magnitude every number setting has
@@ -99,3 +108,20 @@ RANGES = {
     "sensory.gyro_gain": _NOT_NEGATIVE,
 }
 MAGNITUDE = 1e12  # every number setting: far past any meaningful value, far inside float32 (3e38)
+
+
+def check_seeds(seeds: Any, where: str = "seeds") -> list[int]:
+    """The runs' seeds as a list: integers in int32, distinct, 1 to MAX_SEEDS of them; else one line."""
+    if isinstance(seeds, str | bytes) or not hasattr(seeds, "__iter__"):
+        raise MtranError(f"{where}: expected a list of integers, got {type(seeds).__name__}")
+    seeds = seeds if hasattr(seeds, "__len__") else list(seeds)  # a range(10**10) is counted, never listed
+    if not 1 <= len(seeds) <= MAX_SEEDS:
+        raise MtranError(f"{where}: {len(seeds):,} seeds; one batch takes 1 to {MAX_SEEDS:,}")
+    out: dict[int, None] = {}  # ordered, with a set's lookup
+    for s in seeds:
+        if isinstance(s, bool) or not isinstance(s, numbers.Integral) or not -INT32 <= s < INT32:
+            raise MtranError(f"{where}: seed {str(s)[:40]} is not an integer with |value| < 2^31")
+        if int(s) in out:
+            raise MtranError(f"{where}: seed {s} appears twice (each run needs its own)")
+        out[int(s)] = None
+    return list(out)

@@ -12,20 +12,19 @@ import dataclasses
 import difflib
 import json
 import math
-import numbers
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 from .backends import CHOICES as BACKENDS
 from .errors import MtranError
-from .ranges import MAGNITUDE, RANGES
+from .ranges import INT32, MAGNITUDE, RANGES
 from .registry import Registry
 from .settings_doc import DOC
 
 Settings = dict[str, dict[str, Any]]
-INT32 = 2**31  # integer settings and seeds stay in JAX's int32: |value| < 2^31
-MAX_SEEDS = 100_000  # runs in one batch (each writes its own seed_<S>/ folder)
 
 EVOSAX = "evosax:"  # run.optimizer evosax:NAME
 CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
@@ -45,16 +44,73 @@ CHOICES = {  # the settings with a fixed set of values; the CLI offers the same
 SENSOR_AXES = 3  # each input is a 3-axis reading in the block's frame
 
 
-def defaults() -> Settings:
-    """The default tree (Table I, Table III and our documented choices)."""
+def _default_tree() -> Settings:
+    """The default tree as JSON (``defaults.json``)."""
     text = resources.files("mtran_jax").joinpath("defaults.json").read_text()
     return json.loads(text)
+
+
+def defaults() -> Typed:
+    """The default settings (Table I, Table III and our documented choices)."""
+    return _make(_default_tree())
+
+
+class _Derived(Mapping):
+    """What every settings object also is: a read-only mapping of its JSON tree (``t["ga"]["population"]``,
+    what a run saves) and the values derived from several settings."""
+
+    @property
+    def tree(self) -> Settings:
+        """The JSON tree (a copy: the settings stay as they were made)."""
+        return copy.deepcopy(self._tree)
+
+    def __getitem__(self, ns: str):
+        return MappingProxyType(self._tree[ns])
+
+    def __iter__(self):
+        return iter(self._tree)
+
+    def __len__(self) -> int:
+        return len(self._tree)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Mapping) and self._tree == _plain(other)
+
+    def __hash__(self) -> int:
+        return hash(json.dumps(self._tree, sort_keys=True))
+
+    @property
+    def survivors(self) -> int:
+        """floor(s_rate * population), at least 2 (Table I s_rate)."""
+        return _survivors(self._tree)
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per 15 ms control step."""
+        return int(round(self.episode.control_dt / self.physics.timestep))
+
+    @property
+    def control_steps(self) -> int:
+        """Control steps per episode (1000 for 15 s at 15 ms)."""
+        return _control_steps(self._tree)
+
+    @property
+    def sensor_inputs(self) -> tuple[str, ...]:
+        """The body signals each CPG feels (``sensory.inputs``): () for the paper's CPG."""
+        inputs = self.sensory.inputs
+        return () if inputs == "none" else tuple(inputs.split("_"))
+
+    def population(self, optimizer: str) -> tuple[str, int]:
+        """(the setting, its value): the population of ``optimizer`` (each optimizer has its own)."""
+        key = "evosax.population" if optimizer.startswith(EVOSAX) else "ga.population"
+        key = "es.population" if optimizer == "es" else key
+        return key, self._tree[key.split(".")[0]]["population"]
 
 
 def _typed_classes() -> tuple[type, dict[str, type]]:
     """Frozen dataclasses generated from defaults.json: one per namespace (its keys, typed by their
     default values, each field's metadata its ``doc`` and ``range``), and ``Typed`` holding one of each
-    and the checked tree it was made from (``tree``: the JSON a run saves)."""
+    and the checked tree it was made from (``_tree``; ``tree`` gives a copy: the JSON a run saves)."""
 
     def field(key: str, v) -> tuple:  # each field with its meaning and its range or choices
         allowed = CHOICES.get(key) or RANGES.get(key, (None, ""))[1]
@@ -62,27 +118,35 @@ def _typed_classes() -> tuple[type, dict[str, type]]:
 
     per = {
         ns: dataclasses.make_dataclass(ns.title(), [field(f"{ns}.{k}", v) for k, v in keys.items()], frozen=True)
-        for ns, keys in defaults().items()
+        for ns, keys in _default_tree().items()
     }
-    tree = ("tree", dict, dataclasses.field(repr=False, compare=False))
-    return dataclasses.make_dataclass("Typed", [*per.items(), tree], frozen=True), per
+    tree = ("_tree", dict, dataclasses.field(repr=False, compare=False))
+    return dataclasses.make_dataclass("Typed", [*per.items(), tree], bases=(_Derived,), frozen=True, eq=False), per
 
 
 Typed, _NAMESPACES = _typed_classes()
 
 
-def typed(tree: Settings | Typed) -> Typed:
-    """The tree as frozen, typed namespaces (``typed(cfg).ga.population``), checked once: an entry point
-    (a run, a script) makes it and hands it down; handed a ``Typed``, it returns it as it is."""
-    if isinstance(tree, Typed):
-        return tree
+def _make(tree: Settings) -> Typed:
+    """The checked tree as frozen, typed namespaces (``t.ga.population``)."""
     validate(tree)
-    return Typed(**{ns: cls(**tree[ns]) for ns, cls in _NAMESPACES.items()}, tree=copy.deepcopy(tree))
+    return Typed(**{ns: cls(**tree[ns]) for ns, cls in _NAMESPACES.items()}, _tree=copy.deepcopy(tree))
+
+
+def typed(tree: Settings | Typed) -> Typed:
+    """A whole tree (``{namespace: {key: value}}``, every key) as a settings object, checked once; handed
+    one, it returns it as it is. Every function of this module that makes settings returns one."""
+    return tree if isinstance(tree, Typed) else override(tree, {})
+
+
+def _plain(x: Any) -> Any:
+    """A mapping of mappings as plain dicts."""
+    return {k: _plain(v) for k, v in x.items()} if isinstance(x, Mapping) else x
 
 
 def _tree(x: Settings | Typed) -> Settings:
     """The JSON tree of settings given either way."""
-    return x.tree if isinstance(x, Typed) else x
+    return x._tree if isinstance(x, Typed) else x
 
 
 def _coerce(key: str, value: Any, default: Any) -> Any:
@@ -143,12 +207,12 @@ def _set(tree: Settings, key: str, value: Any) -> None:
     tree[ns][name] = _coerce(key, value, tree[ns][name])
 
 
-def override(tree: Settings, pairs: dict[str, Any] | list[str]) -> Settings:
+def override(tree: Settings | Typed, pairs: dict[str, Any] | list[str]) -> Typed:
     """Returns a copy of ``tree`` with ``{"ns.key": value}`` or ``["ns.key=value"]`` applied.
 
     Keys that ``tree`` lacks (a tree saved by an older version) take their default values; a key this
     version does not know (a newer version's, or a hand edit) or a value of the wrong type is refused."""
-    base, tree = defaults(), _tree(tree)
+    base, tree = _default_tree(), _tree(tree)
     if not isinstance(tree, dict):
         raise MtranError(f"settings: expected {{namespace: {{key: value}}}}, got {type(tree).__name__}")
     out = copy.deepcopy(base)
@@ -170,8 +234,7 @@ def override(tree: Settings, pairs: dict[str, Any] | list[str]) -> Settings:
         items = list(pairs.items())
     for k, v in items:
         _set(out, k, v)
-    validate(out)
-    return out
+    return _make(out)
 
 
 PRESETS = Registry("settings_presets", "settings preset")  # the shipped partial trees, and any registered
@@ -181,7 +244,7 @@ def presets() -> list[str]:
     return PRESETS.names()
 
 
-def from_file(path: str | Path, base: Settings | None = None) -> Settings:
+def from_file(path: str | Path, base: Settings | Typed | None = None) -> Typed:
     """Reads a (partial) settings tree from JSON, on top of ``base`` (default: defaults).
 
     ``path`` is the name of a preset (shipped, e.g. ``calibrated``, or registered), else a file: a
@@ -193,43 +256,47 @@ def from_file(path: str | Path, base: Settings | None = None) -> Settings:
         data = data["settings"]  # a run's own file: the same settings again
     if isinstance(data, dict):
         data = {k: v for k, v in data.items() if not k.startswith("_")}
-    return _apply(base or defaults(), data, f"settings file {path}")
+    return _apply(_default_tree() if base is None else base, data, f"settings file {path}")
 
 
-def complete(cfg: Any) -> Settings:
-    """A whole, checked tree from what a caller of the API gives: None (the defaults), a tree or part of
-    one (``{namespace: {key: value}}``, every key known, every value checked), or a preset or file."""
-    if cfg is None:
-        return defaults()
-    if isinstance(cfg, Typed):
-        return copy.deepcopy(cfg.tree)
+def complete(cfg: Any, pairs: dict[str, Any] | None = None) -> Typed:
+    """Whole, checked settings from what a caller of the API gives: None (the defaults), a tree or part of
+    one (``{namespace: {key: value}}``, every key known, every value checked), or a preset or file;
+    ``pairs`` (``{"ns.key": value}``) on top."""
     if isinstance(cfg, str | Path):
-        return from_file(cfg)
-    return _apply(defaults(), cfg, "settings")
+        cfg = from_file(cfg)
+    elif cfg is None:
+        cfg = defaults()
+    elif not isinstance(cfg, Typed):
+        cfg = _apply(_default_tree(), cfg, "settings")
+    return override(cfg, pairs) if pairs else cfg
 
 
-def _apply(tree: Settings, data: Any, source: str) -> Settings:
+def _apply(tree: Settings | Typed, data: Any, source: str) -> Typed:
     """``tree`` with a partial tree ``data`` on top; a malformed one is one line naming ``source``."""
     if not isinstance(data, dict) or not all(isinstance(v, dict) for v in data.values()):
         raise MtranError(f"{source}: expected {{namespace: {{key: value}}}}")
-    unknown = sorted(set(data) - set(defaults()))
+    known = _default_tree()
+    unknown = sorted(set(data) - set(known))
     if unknown:  # an empty namespace of a misspelt name would otherwise pass unseen
-        raise MtranError(f"{source}: unknown namespace {unknown[0]!r} (known: {', '.join(sorted(defaults()))})")
+        raise MtranError(f"{source}: unknown namespace {unknown[0]!r} (known: {', '.join(sorted(known))})")
     return override(tree, {f"{ns}.{k}": v for ns, d in data.items() for k, v in d.items()})
 
 
-def load(path: str | Path | None = None, saved: Settings | None = None, source: str = "") -> Settings:
-    """The tree a script runs under: ``path`` (a file or shipped preset) if given, else a tree a run
+def load(path: str | Path | None = None, saved: Settings | None = None, source: str = "", pairs=None) -> Typed:
+    """The settings a script runs under: ``path`` (a file or shipped preset) if given, else a tree a run
     saved (completed with defaults for keys it lacks; a bad one is named by ``source``), else the
-    defaults."""
+    defaults; ``pairs`` (``{"ns.key": value}``) on top."""
     if path:
-        return from_file(path)
-    if saved is None:
-        return defaults()
-    try:
-        return override(saved, {})
-    except MtranError as e:
-        raise MtranError(f"{source}: {e}" if source else str(e)) from None
+        t = from_file(path)
+    elif saved is None:
+        t = defaults()
+    else:
+        try:
+            t = override(saved, {})
+        except MtranError as e:
+            raise MtranError(f"{source}: {e}" if source else str(e)) from None
+    return override(t, pairs) if pairs else t
 
 
 def _relations(tree: Settings) -> list[tuple[bool, str, str]]:
@@ -242,18 +309,18 @@ def _relations(tree: Settings) -> list[tuple[bool, str, str]]:
         (tree["cpg"]["v_min"] < tree["cpg"]["v_max"], "cpg.v_min", "must be under cpg.v_max (the range of v at t = 0)"),
         (tree["module"]["shrink"] < tree["module"]["pitch"] / 4, "module.shrink", "must be under module.pitch / 4"),
         (  # migration on: the migrants replace the last children, so they must be fewer than the survivors
-            tree["island"]["interval"] == 0 or tree["island"]["migrants"] < survivors(tree),
+            tree["island"]["interval"] == 0 or tree["island"]["migrants"] < _survivors(tree),
             "island.migrants",
-            f"must be under the survivors ({survivors(tree)}) when island.interval > 0",
+            f"must be under the survivors ({_survivors(tree)}) when island.interval > 0",
         ),
         (
-            ga["population"] - survivors(tree) >= 1,
+            ga["population"] - _survivors(tree) >= 1,
             "ga.population",
             f"{ga['population']} leaves no place for children with ga.s_rate={ga['s_rate']}",
         ),
         (dt <= ep["control_dt"], "physics.timestep", "must be at most episode.control_dt (one step per control step)"),
         (
-            control_steps(tree) >= 1,
+            _control_steps(tree) >= 1,
             "episode.seconds",
             f"{ep['seconds']} s is under one control step (episode.control_dt = {ep['control_dt']} s)",
         ),
@@ -286,53 +353,11 @@ def validate(tree: Settings) -> None:
             raise MtranError(f"setting {key}: {why}")
 
 
-def check_seeds(seeds: Any, where: str = "seeds") -> list[int]:
-    """The runs' seeds as a list: integers in int32, distinct, 1 to MAX_SEEDS of them; else one line."""
-    if isinstance(seeds, str | bytes) or not hasattr(seeds, "__iter__"):
-        raise MtranError(f"{where}: expected a list of integers, got {type(seeds).__name__}")
-    seeds = seeds if hasattr(seeds, "__len__") else list(seeds)  # a range(10**10) is counted, never listed
-    if not 1 <= len(seeds) <= MAX_SEEDS:
-        raise MtranError(f"{where}: {len(seeds):,} seeds; one batch takes 1 to {MAX_SEEDS:,}")
-    out: dict[int, None] = {}  # ordered, with a set's lookup
-    for s in seeds:
-        if isinstance(s, bool) or not isinstance(s, numbers.Integral) or not -INT32 <= s < INT32:
-            raise MtranError(f"{where}: seed {str(s)[:40]} is not an integer with |value| < 2^31")
-        if int(s) in out:
-            raise MtranError(f"{where}: seed {s} appears twice (each run needs its own)")
-        out[int(s)] = None
-    return list(out)
-
-
-def population(tree: Settings | Typed, optimizer: str) -> tuple[str, int]:
-    """(the setting, its value): the population of ``optimizer`` (each optimizer has its own)."""
-    tree = _tree(tree)
-    key = "evosax.population" if optimizer.startswith(EVOSAX) else "ga.population"
-    key = "es.population" if optimizer == "es" else key
-    return key, tree[key.split(".")[0]]["population"]
-
-
-def survivors(tree: Settings | Typed) -> int:
-    """floor(s_rate * population), at least 2 (Table I s_rate)."""
-    tree = _tree(tree)
+def _survivors(tree: Settings) -> int:
     return max(2, int(tree["ga"]["s_rate"] * tree["ga"]["population"]))
 
 
-def substeps(tree: Settings | Typed) -> int:
-    """Physics steps per 15 ms control step."""
-    tree = _tree(tree)
-    return int(round(tree["episode"]["control_dt"] / tree["physics"]["timestep"]))
-
-
-def sensor_inputs(tree: Settings | Typed) -> tuple[str, ...]:
-    """The body signals each CPG feels (``sensory.inputs``): () for the paper's CPG."""
-    tree = _tree(tree)
-    inputs = tree["sensory"]["inputs"]
-    return () if inputs == "none" else tuple(inputs.split("_"))
-
-
-def control_steps(tree: Settings | Typed) -> int:
-    """Control steps per episode (1000 for 15 s at 15 ms)."""
-    tree = _tree(tree)
+def _control_steps(tree: Settings) -> int:
     return int(round(tree["episode"]["seconds"] / tree["episode"]["control_dt"]))
 
 
@@ -350,7 +375,7 @@ step with it.
 def page() -> str:
     """docs/settings.md: the settings as a Markdown table (key, default, range or choices, meaning)."""
     lines = ["| setting | default | may be | meaning |", "|---|---|---|---|"]
-    for ns, keys in defaults().items():
+    for ns, keys in _default_tree().items():
         for k, v in keys.items():
             key = f"{ns}.{k}"
             allowed = ", ".join(CHOICES[key]) if key in CHOICES else RANGES.get(key, (None, ""))[1] or "any"

@@ -103,5 +103,5 @@ def test_without_physics_inhibitory_loop_of_three_oscillates_2pi_over_3_apart():
 def test_the_defaults_are_table_i():
     """Table I's CPG constants and GA rates, written once (defaults.json), as the paper prints them."""
     assert P == cpg.CPGParams(tau=0.05, tau_prime=0.6, beta=1.5, a=3.0, m1=0.125, m2=0.125, k=8.0, w0=2.5, u_e=8.5)
-    ga = settings.typed(settings.defaults()).ga
+    ga = settings.defaults().ga
     assert (ga.population, ga.generations, ga.s_rate, ga.m_rate) == (150, 150, 0.6, 0.05)

@@ -1,7 +1,6 @@
 import jax.numpy as jnp
 import numpy as np
 
-from mtran_jax import settings
 from mtran_jax.model import fitness
 
 
@@ -39,7 +38,7 @@ def test_motor_law_is_what_mujoco_applies(two_module):
     import mujoco
 
     _, mjm, ep, cfg = two_module
-    mot = settings.typed(cfg).motor
+    mot = cfg.motor
     d = mujoco.MjData(mjm)
     r = np.random.default_rng(0)
     for _ in range(5):

@@ -12,7 +12,7 @@ from hypothesis import given
 from hypothesis import settings as hsettings
 from hypothesis import strategies as st
 
-from mtran_jax import settings, settings_doc
+from mtran_jax import ranges, settings, settings_doc
 from mtran_jax.errors import MtranError
 from mtran_jax.robot import morphology
 from mtran_jax.run import runner
@@ -125,11 +125,11 @@ def test_seeds_parse_ranges_lists_and_negatives():
     from mtran_jax import cli
 
     assert cli.parse_seeds(" 4 - 6 ,9") == [4, 5, 6, 9] and cli.parse_seeds("-2--1") == [-2, -1]
-    assert len(cli.parse_seeds(f"0-{settings.MAX_SEEDS - 1}")) == settings.MAX_SEEDS
-    assert settings.check_seeds(np.arange(3)) == [0, 1, 2]
+    assert len(cli.parse_seeds(f"0-{ranges.MAX_SEEDS - 1}")) == ranges.MAX_SEEDS
+    assert ranges.check_seeds(np.arange(3)) == [0, 1, 2]
     for bad in ([], [1.5], [True], "01", [2**31], range(10**10)):
         with pytest.raises(MtranError, match="^seeds: "):
-            settings.check_seeds(bad)
+            ranges.check_seeds(bad)
 
 
 def test_the_api_refuses_bad_seeds_before_a_folder_exists(tmp_path):
@@ -243,7 +243,9 @@ def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():
     assert t.ga.population == 150 and t.motor.stall_torque == 1.9 and t.run.backend == "auto"
     with pytest.raises(dataclasses.FrozenInstanceError):
         t.ga.population = 10
-    bad = settings.defaults()
+    with pytest.raises(TypeError):  # read-only as a mapping too
+        t["ga"]["population"] = 10
+    bad = settings.defaults().tree
     bad["ga"]["s_rate"] = 2.0  # a tree edited behind override's back is still checked
     with pytest.raises(MtranError, match="ga.s_rate: must be in"):
         settings.typed(bad)
@@ -288,7 +290,7 @@ def test_a_damaged_metrics_file_is_one_line(tmp_path, text, message):
 
     (tmp_path / "metrics.jsonl").write_bytes(text)
     (tmp_path / "config.json").write_text(json.dumps({"configuration": morphology.read("two_module"),
-                                                      "settings": settings.defaults(), "seeds": [0]}))  # fmt: skip
+                                                      "settings": settings.defaults().tree, "seeds": [0]}))  # fmt: skip
     for read in (lambda: compare.compare([tmp_path], tmp_path / "c"), lambda: runs.load(tmp_path)):
         with pytest.raises(MtranError, match=re.escape(message)):
             read()
@@ -348,7 +350,7 @@ def test_an_unknown_setting_suggests_the_key_meant(key, hint):
 
 def test_a_runs_own_file_gives_its_settings(tmp_path):
     saved = settings.override(settings.defaults(), {"ga.s_rate": 0.5, "cpg.k": 4.0})
-    run_file = {"configuration": morphology.read("two_module"), "fitness": 1.0, "settings": saved}
+    run_file = {"configuration": morphology.read("two_module"), "fitness": 1.0, "settings": saved.tree}
     (tmp_path / "best.json").write_text(json.dumps(run_file))
     assert settings.from_file(tmp_path / "best.json") == saved
     (tmp_path / "other.json").write_text(json.dumps({"settings": {"ga": {"s_rate": 0.5}}}))  # not a run's file
@@ -419,6 +421,6 @@ def test_every_setting_is_documented_once_and_the_page_is_in_step():
     assert set(settings_doc.DOC) == keys  # none missing, none stale
     page = (Path(__file__).parent.parent / "docs" / "settings.md").read_text()
     assert page == settings.page(), "docs/settings.md: python -m mtran_jax.settings > docs/settings.md"
-    ga = {f.name: f.metadata for f in dataclasses.fields(type(settings.typed(settings.defaults()).ga))}
+    ga = {f.name: f.metadata for f in dataclasses.fields(type(settings.defaults().ga))}
     assert ga["s_rate"]["doc"] == settings_doc.DOC["ga.s_rate"] and ga["s_rate"]["range"] == "must be in (0, 1)"
-    assert dataclasses.fields(type(settings.typed(settings.defaults()).sensory))[0].metadata["range"][0] == "none"
+    assert dataclasses.fields(type(settings.defaults().sensory))[0].metadata["range"][0] == "none"

@@ -182,7 +182,7 @@ def test_a_robustness_record_is_the_same_for_the_same_gait_and_draws_worlds_no_r
         assert rec["share"] == (rec["median"] / rec["nominal"] if rec["nominal"] > 0 else None)
     _, w = robustness.batch(pop, [3, 4], cfg, mjm.nbody, ep.n_ctrl)
     assert w.friction.shape == (2, 1 + 16 + 4) and float(w.friction[0, 0]) == 1.0 and float(w.friction[0, -1]) == 1.0
-    r = worlds.ranges(settings.typed(cfg).perturb, ep.control_dt)
+    r = worlds.ranges(cfg.perturb, ep.control_dt)
     for seed in (3, 4):  # a run's replica worlds start from PRNGKey(seed): none of them is a probe's world
         ran = worlds.for_generation(jax.random.PRNGKey(seed), r, 16, ep.num, mjm.nbody, ep.n_ctrl)
         probe = np.asarray(w.friction[seed - 3, 1:17])

@@ -78,7 +78,7 @@ def rhythm(outputs: np.ndarray, used: list[int], dt: float) -> tuple[float, list
     return freq, [gait.phase_difference(out[:, used[a]], out[:, used[b]], dt) for a, b in pairs]
 
 
-def measure(values: np.ndarray, names: list[str], base: settings.Settings, seed: int = 0):
+def measure(values: np.ndarray, names: list[str], base: settings.Typed, seed: int = 0):
     """Frequencies (P, 4) and phase differences (P, 4, up to 3; NaN where none) of the four cases for
     each of the P parameter sets ``values`` (P, len(names)), as one cpu-backend batch per case."""
     from ..sim.cpu import CpuBackend

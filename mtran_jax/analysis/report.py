@@ -13,19 +13,19 @@ from ..jsonfile import json_text
 from ..model import episode, genome
 from ..model import gait as analysis
 from ..robot import mjcf
-from ..settings import sensor_inputs, typed
+from ..settings import Typed
 from ..sim import simulate
 
 
-def _fitness_of(cfg) -> str:
-    f = typed(cfg).fitness
+def _fitness_of(cfg: Typed) -> str:
+    f = cfg.fitness
     if f.replicas == 1:
         return "one episode (eq. 7)"
     worlds = f"{f.replicas} perturbed worlds (fitness.replicas)"
     return f"the {f.replica_stat} of eq. 7 over {worlds}; replay_cpu: the unperturbed world"
 
 
-def write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool = True) -> None:
+def write_run(out: Path, morph, config_data: dict, cfg: Typed, result, log, video: bool = True) -> None:
     """The run's report; best.json carries the configuration itself (``config_data``), so the gait
     replays without the file it came from (``mtran simulate --genome best.json``). A file that cannot
     be written (a full disk: PIL's, matplotlib's or our own OSError) is a WriteError naming it."""
@@ -35,13 +35,13 @@ def write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool
         raise WriteError(f"{e.filename or out}: cannot write the report ({e.strerror or e})") from None
 
 
-def _sensory(cfg) -> dict | None:
+def _sensory(cfg: Typed) -> dict | None:
     """What hardware needs to feel as the gait did: the inputs, their gains and the sensor weights' columns
     (``genome.sensor``, in CPG order); None for the paper's CPG."""
-    inputs = sensor_inputs(cfg)
+    inputs = cfg.sensor_inputs
     if not inputs:
         return None
-    s = typed(cfg).sensory
+    s = cfg.sensory
     return {
         "inputs": list(inputs),
         "gains": {i: getattr(s, f"{i}_gain") for i in inputs},
@@ -50,7 +50,7 @@ def _sensory(cfg) -> dict | None:
     }
 
 
-def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: bool) -> None:
+def _write_run(out: Path, morph, config_data: dict, cfg: Typed, result, log, video: bool) -> None:
     mjm = mjcf.build_model(morph, cfg)  # with connection sensors
     ep = episode.make_episode(mjm, morph, cfg)
     multi = len(result.best) > 1
@@ -77,16 +77,16 @@ def _write_run(out: Path, morph, config_data: dict, cfg, result, log, video: boo
             "robustness": b.get("robustness"),  # fresh worlds and the chaos probe (analysis/robustness.py)
             "genome": genome.to_json(g),
             "sensory": _sensory(cfg),
-            "settings": typed(cfg).tree,
+            "settings": cfg.tree,
         }
         (folder / "best.json").write_text(json_text(doc, indent=1))
         analysis.write_playback(
-            folder / "playback.csv", traj.time, traj.angles, morph.joint_names(), traj.signals, sensor_inputs(cfg)
+            folder / "playback.csv", traj.time, traj.angles, morph.joint_names(), traj.signals, cfg.sensor_inputs
         )
         analysis.plot_trajectory(folder / "gait.png", traj, morph.joint_names(), f"{morph.name}: best gait")
         if multi:
             analysis.plot_fitness(folder / "fitness.png", [h], [f"seed {b['seed']}"], morph.name, [robust[r]])
-        if video and typed(cfg).episode.seconds > 0:
+        if video and cfg.episode.seconds > 0:
             try:
                 from . import render
 

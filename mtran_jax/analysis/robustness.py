@@ -20,16 +20,15 @@ import numpy as np
 
 from ..model.fitness import WORST
 from ..model.genome import Genome
-from ..settings import typed
+from ..settings import Typed
 from ..sim import worlds
 
 KEY = 0x0B57  # the probe's own stream
 
 
-def batch(genomes: Genome, seeds: list[int], cfg, nbody: int, n_ctrl: int) -> tuple[Genome, worlds.World]:
+def batch(genomes: Genome, seeds: list[int], t: Typed, nbody: int, n_ctrl: int) -> tuple[Genome, worlds.World]:
     """(genomes, worlds) of shape (runs, 1 + M + C): each run's gait in its nominal world, in M fresh
     worlds, and C chaos copies in the nominal world."""
-    t = typed(cfg)
     m, c = t.robustness.worlds, t.robustness.chaos
     num = genomes.weights.shape[-1]
     r = worlds.ranges(t.perturb, t.episode.control_dt)
@@ -63,10 +62,10 @@ def record(fitness: np.ndarray, m: int, c: int, scale: float, backend: str, seco
     return doc
 
 
-def judge(backend, genomes: Genome, seeds: list[int], cfg, mjm, ep) -> list[dict] | None:
+def judge(backend, genomes: Genome, seeds: list[int], cfg: Typed, mjm, ep) -> list[dict] | None:
     """Each run's robustness record (``genomes``: one best gait per seed), evaluated in one batch of
     runs x (1 + M + C) episodes on ``backend``; None where ``robustness.worlds`` and ``.chaos`` are 0."""
-    t = typed(cfg).robustness
+    t = cfg.robustness
     if t.worlds == 0 and t.chaos == 0:
         return None
     t0 = time.time()

@@ -26,9 +26,7 @@ def _intended_backend(args) -> str:
             return read_json(Path(args.resume) / "config.json")["backend"]
         except (MtranError, KeyError, TypeError):
             return "auto"  # evolve reports the bad folder
-    from ..settings import typed
-
-    return typed(settings_from(args)).run.backend
+    return settings_from(args).run.backend
 
 
 SETTING_OPTIONS = ("set", "settings", "population", "seed", "paper", "seconds", "terrain")  # on resume: checked
@@ -67,7 +65,6 @@ def _resume(args, log):
 
 
 def _new_run(args, log):
-    from .. import settings
     from ..robot.morphology import load
     from ..run import runner
 
@@ -94,7 +91,7 @@ def _new_run(args, log):
         args.out or f"runs/{Path(str(config)).stem}",
         cfg,
         seeds=parse_seeds(args.seeds) if args.seeds is not None else None,
-        backend=backends.pick(args.backend or settings.typed(cfg).run.backend, args.deterministic),
+        backend=backends.pick(args.backend or cfg.run.backend, args.deterministic),
         optimizer=args.optimizer,
         force=args.force,
         progress=not args.quiet,

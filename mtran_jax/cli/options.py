@@ -26,9 +26,9 @@ def settings_from(args, base=None):
     pairs = {}
     if getattr(args, "paper", False):
         pairs.update(PAPER)
-    optimizer = getattr(args, "optimizer", None) or S.typed(cfg).run.optimizer
+    optimizer = getattr(args, "optimizer", None) or cfg.run.optimizer
     for key, opt in (
-        (S.population(cfg, optimizer)[0], "population"),
+        (cfg.population(optimizer)[0], "population"),
         ("ga.generations", "generations"),
         ("run.seed", "seed"),
         ("episode.seconds", "seconds"),

@@ -100,8 +100,8 @@ def finite(text: str) -> float:
 
 
 def seed(text: str) -> int:
-    """An argparse type: one seed (an integer with |value| < 2^31, as ``settings.check_seeds`` asks)."""
-    from ..settings import check_seeds
+    """An argparse type: one seed (an integer with |value| < 2^31, as ``ranges.check_seeds`` asks)."""
+    from ..ranges import check_seeds
 
     try:
         value = int(text)
@@ -158,7 +158,7 @@ def output_file(path: str | Path, option: str = "--out") -> Path:
 
 def parse_seeds(text: str) -> list[int]:
     """``--seeds`` text (0-9, 1,3,5, -2--1) as a list of distinct seeds; bad text is one line."""
-    from .. import settings as S
+    from .. import ranges as S
 
     where, out = f"--seeds {text!r}", []
     for part in text.split(","):

@@ -10,7 +10,7 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 
-from ..settings import typed
+from ..settings import Typed
 
 
 class CPGParams(NamedTuple):
@@ -27,9 +27,9 @@ class CPGParams(NamedTuple):
     u_e: float
 
 
-def params_from(settings) -> CPGParams:
+def params_from(settings: Typed) -> CPGParams:
     """Table I's constants from a settings tree's ``cpg`` namespace."""
-    c = typed(settings).cpg
+    c = settings.cpg
     return CPGParams(**{f: float(getattr(c, f)) for f in CPGParams._fields})
 
 

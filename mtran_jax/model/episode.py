@@ -28,7 +28,7 @@ import mujoco
 import numpy as np
 
 from ..robot.morphology import Morphology
-from ..settings import SENSOR_AXES, Settings, control_steps, sensor_inputs, substeps, typed
+from ..settings import SENSOR_AXES, Typed
 from . import cpg, fitness
 from .genome import Genome, check_signals
 
@@ -66,23 +66,23 @@ class Episode:
         return self.n_ctrl * self.control_dt
 
 
-def make_episode(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> Episode:
+def make_episode(mjm: mujoco.MjModel, morph: Morphology, t: Typed) -> Episode:
     jids = [mjm.joint(n).id for n in morph.joint_names()]
     force_adr = [int(mjm.sensor(f"{n}_force").adr[0]) for n in morph.joint_names()]
     if force_adr != list(range(force_adr[0], force_adr[0] + morph.num)):
         raise ValueError("the actuator force sensors must be consecutive, in CPG order")
-    n_ctrl, t = control_steps(cfg), typed(cfg)
+    n_ctrl = t.control_steps
     mot, ep, phy = t.motor, t.episode, t.physics
     return Episode(
         n_ctrl=n_ctrl,
-        n_sub=substeps(cfg),
+        n_sub=t.substeps,
         control_dt=ep.control_dt,
         timestep=phy.timestep,
         qadr=np.array([mjm.jnt_qposadr[j] for j in jids]),
         dadr=np.array([mjm.jnt_dofadr[j] for j in jids]),
         nominal=morph.posture_rad().astype(np.float32),
         num=morph.num,
-        cpg=cpg.params_from(cfg),
+        cpg=cpg.params_from(t),
         coeffs=(t.fitness.a, t.fitness.b, t.fitness.c),
         heading=ep.heading,
         count_from=n_ctrl // 2,
@@ -93,20 +93,20 @@ def make_episode(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> Episo
         servo_kd=mot.servo_kd,
         com_adr=int(mjm.sensor("com").adr[0]),
         force_adr=force_adr[0],
-        **_senses(mjm, morph, cfg),
+        **_senses(mjm, morph, t),
         unroll=phy.unroll,
         unroll_substeps=phy.unroll_substeps,
     )
 
 
-def _senses(mjm: mujoco.MjModel, morph: Morphology, cfg: Settings) -> dict:
+def _senses(mjm: mujoco.MjModel, morph: Morphology, t: Typed) -> dict:
     """Where each CPG's body signals are in the sensordata (the MJCF's block sensors) and their gains."""
-    inputs, t = sensor_inputs(cfg), typed(cfg).sensory
+    inputs = t.sensor_inputs
     if not inputs:
         return {}
     blocks = morph.body_names()
     adr = [[int(mjm.sensor(f"{b}_{i}").adr[0]) + k for i in inputs for k in range(SENSOR_AXES)] for b in blocks]
-    gain = [getattr(t, f"{i}_gain") for i in inputs for _ in range(SENSOR_AXES)]
+    gain = [getattr(t.sensory, f"{i}_gain") for i in inputs for _ in range(SENSOR_AXES)]
     return {"sense_adr": np.array(adr), "sense_gain": np.array(gain, np.float32)}
 
 

@@ -9,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..settings import SENSOR_AXES, sensor_inputs, typed
+from ..settings import SENSOR_AXES, Typed
 
 
 class Genome(NamedTuple):
@@ -18,14 +18,14 @@ class Genome(NamedTuple):
     sensor: jax.Array | None = None  # int8 (..., num, S): weight of each CPG's block signals; None: none
 
 
-def signals(settings) -> int:
+def signals(settings: Typed) -> int:
     """S, the body signals each CPG feels (3 per ``sensory.inputs`` entry; 0 for the paper's CPG)."""
-    return SENSOR_AXES * len(sensor_inputs(settings))
+    return SENSOR_AXES * len(settings.sensor_inputs)
 
 
-def bounds(settings) -> tuple[np.ndarray, np.ndarray]:
+def bounds(settings: Typed) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper bounds of (u1, v1, u2, v2): u in [-8, 8], v in [0, 3]."""
-    c = typed(settings).cpg
+    c = settings.cpg
     lo = np.array([c.u_min, c.v_min, c.u_min, c.v_min], np.float32)
     hi = np.array([c.u_max, c.v_max, c.u_max, c.v_max], np.float32)
     return lo, hi
@@ -68,11 +68,11 @@ def symmetrize(weights: jax.Array, perm: np.ndarray, half: np.ndarray) -> jax.Ar
     return jnp.where(jnp.asarray(half)[:, None], weights, mirrored)
 
 
-def population(key: jax.Array, size: int, num: int, settings, mask=None) -> Genome:
+def population(key: jax.Array, size: int, num: int, settings: Typed, mask=None) -> Genome:
     """``size`` random genomes of ``num`` CPGs."""
     lo, hi = bounds(settings)
     mask = allowed(num) if mask is None else mask
-    n, start = signals(settings), typed(settings).sensory.start
+    n, start = signals(settings), settings.sensory.start
     return jax.vmap(lambda k: random(k, lo, hi, mask, n, start))(jax.random.split(key, size))
 
 

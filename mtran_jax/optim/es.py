@@ -16,7 +16,7 @@ import numpy as np
 import optax
 
 from ..model.genome import Genome
-from ..settings import typed
+from ..settings import Typed
 
 
 class ESConfig(NamedTuple):
@@ -40,11 +40,11 @@ def evaluated(population: int) -> int:
     return 1 + 2 * ((population - 1) // 2)
 
 
-def make_config(cfg, mask) -> ESConfig:
+def make_config(cfg: Typed, mask) -> ESConfig:
     from ..model.genome import bounds
 
     lo, hi = bounds(cfg)
-    es = typed(cfg).es
+    es = cfg.es
     return ESConfig(
         evaluated(es.population), es.sigma, es.learning_rate, es.weight_scale, lo, hi, np.asarray(mask, np.int8)
     )

@@ -20,7 +20,7 @@ import numpy as np
 from ..errors import MtranError
 from ..model import genome as G
 from ..model.genome import Genome
-from ..settings import Settings, survivors, typed
+from ..settings import Typed
 
 
 class GAConfig(NamedTuple):
@@ -50,15 +50,15 @@ SENSORY = True  # evolves the sensor weights of sensory inputs (the genome's ter
 UNBATCHED = True  # one run's ask and tell give the same values with or without the runs axis
 
 
-def make_config(cfg: Settings, mask: np.ndarray, mirror: tuple | None = None) -> GAConfig:
-    t, lo_hi = typed(cfg), G.bounds(cfg)
-    ga, num, n_signals = t.ga, mask.shape[0], G.signals(cfg)
+def make_config(t: Typed, mask: np.ndarray, mirror: tuple | None = None) -> GAConfig:
+    lo_hi = G.bounds(t)
+    ga, num, n_signals = t.ga, mask.shape[0], G.signals(t)
     cuts = num * (num + n_signals) - 1  # N-point crossover cuts the flattened ternary genes between entries
     if ga.crossover_points > cuts:
         raise MtranError(f"setting ga.crossover_points: at most {cuts} for {num} CPGs")
     return GAConfig(
         population=ga.population,
-        n_survive=survivors(cfg),
+        n_survive=t.survivors,
         m_rate=ga.m_rate,
         crossover_points=ga.crossover_points,
         init_sigma=ga.init_sigma,

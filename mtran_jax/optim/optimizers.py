@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import MtranError
 from ..model.genome import Genome, allowed, mirror_tables, signals
 from ..robot.morphology import Morphology
-from ..settings import typed
+from ..settings import Typed
 from . import es, ga, strategies
 
 State = Any  # an optimizer's own state: a pytree of arrays (its key included), one per run
@@ -81,9 +81,9 @@ def check(name: str) -> None:
         raise MtranError(f"optimizer {name!r}: not one of {', '.join(OPTIMIZERS)} or {strategies.PREFIX}NAME")
 
 
-def make(name: str, cfg, morph: Morphology) -> Optimizer:
+def make(name: str, cfg: Typed, morph: Morphology) -> Optimizer:
     """The optimizer ``name`` for ``morph`` under ``cfg``; what it cannot do is refused by its capabilities."""
-    ga = typed(cfg).ga
+    ga = cfg.ga
     mask = network_mask(morph, ga.network)
     check(name)
     mod, extra = OPTIMIZERS.get(name), {}

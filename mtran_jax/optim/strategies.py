@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import MtranError
 from ..model.genome import Genome, bounds
-from ..settings import typed
+from ..settings import Typed
 
 PREFIX = "evosax:"
 
@@ -69,9 +69,9 @@ def algorithm(name: str):
     return known[name], name in A.population_based_algorithms
 
 
-def make_config(cfg, mask, strategy: str) -> StrategyConfig:
+def make_config(cfg: Typed, mask, strategy: str) -> StrategyConfig:
     cls, pop_based = algorithm(strategy)
-    t = typed(cfg).evosax
+    t = cfg.evosax
     index = np.flatnonzero(np.asarray(mask))
     num = np.asarray(mask).shape[0]
     dim = index.size + 4 * num

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from ..errors import ConfigurationError
-from ..settings import Settings, defaults, sensor_inputs, typed
+from ..settings import Typed, defaults
 from . import motor
 from .morphology import Morphology
 from .tree import adjacency, check_depth, poses, quat, relative, spanning_tree, tree_root
@@ -46,9 +46,8 @@ def _d_shape(h: float, segments: int = 12) -> np.ndarray:
 
 
 class _Writer:
-    def __init__(self, morph: Morphology, cfg: Settings):
-        self.morph, self.cfg = morph, cfg
-        t = typed(cfg)
+    def __init__(self, morph: Morphology, t: Typed):
+        self.morph, self.cfg = morph, t
         mod, mot, phy = t.module, t.motor, t.physics
         self.pitch = mod.pitch
         self.h = mod.pitch / 2 - mod.shrink
@@ -59,7 +58,7 @@ class _Writer:
         self.lines: list[str] = []
         self.visited: set[int] = set()
         self.sites: list[str] = []
-        self.inputs = sensor_inputs(cfg)
+        self.inputs = t.sensor_inputs
 
     def name(self, node: int) -> str:
         return self.morph.body_names()[node]
@@ -142,8 +141,8 @@ class _Writer:
         L.append(f"{indent}</body>")
 
 
-def _terrain(cfg: Settings) -> list[str]:
-    phy = typed(cfg).physics
+def _terrain(cfg: Typed) -> list[str]:
+    phy = cfg.physics
     terrain = phy.terrain
     fr = TERRAIN_FRICTION.get(terrain, 1.0) * phy.friction
     fric = f"{fr:.6g} 0.005 0.0001"
@@ -237,7 +236,7 @@ def _head(phy, robot_mask, verts) -> list[str]:
 
 
 def build_xml(
-    morph: Morphology, cfg: Settings | None = None, lift: float | None = None, connection_sensors: bool = True
+    morph: Morphology, cfg: Typed | None = None, lift: float | None = None, connection_sensors: bool = True
 ) -> str:
     """The MJCF text of a configuration.
 
@@ -248,13 +247,13 @@ def build_xml(
     """
     cfg = cfg or defaults()
     w = _Writer(morph, cfg)
-    phy = typed(cfg).physics
+    phy = cfg.physics
     root = tree_root(morph, phy.root)
     check_depth(morph, root, phy.root)
     w.body(root, None, "    ", None, None)
     if len(w.visited) != morph.num + len(morph.modules):
         raise ConfigurationError(f"{morph.name}: structure falls apart (tree did not reach every block)")
-    actuators, excludes, equality, sensors = _parts(morph, w, typed(cfg).motor, root, connection_sensors)
+    actuators, excludes, equality, sensors = _parts(morph, w, cfg.motor, root, connection_sensors)
     xml = [f"<mujoco model={quoteattr(morph.name)}>"]
     xml += _head(phy, (3, 3) if phy.module_collision else (2, 1), _d_shape(w.h))
     xml += [*("    " + t for t in _terrain(cfg)), *w.lines, "  </worldbody>"]
@@ -307,7 +306,7 @@ def _rest_on_ground(text: str, morph: Morphology) -> str:
     return text.replace("  <actuator>", f"  <keyframe>\n{mid}\n  </keyframe>\n  <actuator>", 1)
 
 
-def build_model(morph: Morphology, cfg: Settings | None = None, connection_sensors: bool = True) -> mujoco.MjModel:
+def build_model(morph: Morphology, cfg: Typed | None = None, connection_sensors: bool = True) -> mujoco.MjModel:
     """Compiled MjModel of the configuration; checks closed loops close in the posture."""
     m = mujoco.MjModel.from_xml_string(build_xml(morph, cfg, connection_sensors=connection_sensors))
     check_loops(m, morph)

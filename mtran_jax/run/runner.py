@@ -52,13 +52,13 @@ def finished(r: Result) -> Result:
     return r
 
 
-def pool_sizes(backend: str, mjm, cfg: S.Settings):
+def pool_sizes(backend: str, mjm, cfg: S.Typed):
     """warp's contact and constraint-row sizes from the settings (0: from the structure); None else."""
     if backend != "warp":
         return None
     from ..sim.mjx import warp_sizes
 
-    phy = S.typed(cfg).physics
+    phy = cfg.physics
     return warp_sizes(mjm, phy.contacts, phy.rows)
 
 
@@ -136,7 +136,7 @@ def _guarded(step, setup: Setup):
         except Exception as e:
             if "RESOURCE_EXHAUSTED" not in str(e) and "out of memory" not in str(e).lower():
                 raise
-            key, n = S.population(setup.t, setup.optimizer)
+            key, n = setup.t.population(setup.optimizer)
             raise MtranError(
                 f"{setup.backend}: out of device memory with {n * len(setup.seeds):,} individuals: lower {key}"
             ) from None

@@ -26,7 +26,7 @@ from . import folder as runfolder
 class Run:
     path: Path
     configuration: dict  # the structure as the run read it
-    settings: S.Settings  # frozen settings, completed with defaults for keys an older run lacks
+    settings: S.Typed  # frozen settings, completed with defaults for keys an older run lacks
     seeds: list[int]
     backend: str
     optimizer: str

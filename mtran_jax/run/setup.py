@@ -17,6 +17,7 @@ from .. import settings as S
 from ..errors import MtranError
 from ..jsonfile import read_json
 from ..optim import optimizers
+from ..ranges import check_seeds
 from ..robot import morphology, tree
 from ..sim import memory
 from . import distributed
@@ -136,15 +137,16 @@ class Setup:
         return self.t.tree
 
 
+def _generations(spec: RunSpec) -> dict:
+    return {} if spec.generations is None else {"ga.generations": spec.generations}
+
+
 def given_settings(spec: RunSpec) -> S.Typed | None:
-    """The settings the caller gave, whole and checked once (None: a resumed run keeps its own)."""
+    """The settings the caller gave, whole and checked once, ``generations`` on top (None: a resumed run
+    keeps its own)."""
     if spec.cfg is None and spec.resume is not None:
         return None
-    return S.typed(S.complete(spec.cfg))
-
-
-def _generations(t: S.Typed, generations: int | None) -> S.Typed:
-    return t if generations is None else S.typed(S.override(t.tree, {"ga.generations": generations}))
+    return S.complete(spec.cfg, _generations(spec))
 
 
 def _resume_setup(spec: RunSpec, given: S.Typed | None, held: list) -> Setup:
@@ -155,15 +157,14 @@ def _resume_setup(spec: RunSpec, given: S.Typed | None, held: list) -> Setup:
     frozen = read_json(out / "config.json")
     if distributed.is_primary():
         held.append(runfolder.Lock(out))
-    t = given or S.typed(S.load(saved=frozen["settings"], source=f"--resume {out}: config.json"))
-    t = _generations(t, spec.generations)
+    t = given or S.load(saved=frozen["settings"], source=f"--resume {out}: config.json", pairs=_generations(spec))
     config = spec.config
     if config is not None and morphology.layout(config) != morphology.layout(frozen["configuration"]):
         raise MtranError(f"--resume {out}: the run was made with another configuration than {config}")
     new = _frozen(
         frozen["configuration"],
         t.tree,
-        S.check_seeds(spec.seeds) if spec.seeds else frozen["seeds"],
+        check_seeds(spec.seeds) if spec.seeds else frozen["seeds"],
         spec.backend or frozen["backend"],
         spec.optimizer or frozen["optimizer"],
     )
@@ -175,10 +176,10 @@ def _resume_setup(spec: RunSpec, given: S.Typed | None, held: list) -> Setup:
 
 def _new_setup(spec: RunSpec, given: S.Typed, held: list) -> Setup:
     """A new run: everything checked (structure, settings, memory) before its folder is made."""
-    t = _generations(given, spec.generations)
+    t = given
     config = spec.config
     config_data = morphology.read(config if config is not None else "four_legged")
-    seeds = S.check_seeds(spec.seeds if spec.seeds is not None else [t.run.seed])
+    seeds = check_seeds(spec.seeds if spec.seeds is not None else [t.run.seed])
     optimizer = spec.optimizer or t.run.optimizer
     optimizers.check(optimizer)
     morph = morphology.parse(config_data, _source(config_data, config))

@@ -5,15 +5,15 @@ from __future__ import annotations
 import os
 
 from ..errors import MtranError
-from ..settings import Settings, control_steps, population, substeps, typed
+from ..settings import Typed
 
 
-def host_bytes_per_individual(num: int, cfg: Settings) -> int:
+def host_bytes_per_individual(num: int, cfg: Typed) -> int:
     """The cpu backend's float64 arrays per individual (state before and after each physics step of
     a control step, sensors, the COM path) and the controller's, for a structure of ``num`` CPGs."""
     nq, nv = 7 + num, 6 + num  # a free root plus one hinge per CPG (rigid connections add no dof)
     nstate, nsens = 1 + nq + nv, 3 + num
-    n_sub, n_ctrl = substeps(cfg), control_steps(cfg)
+    n_sub, n_ctrl = cfg.substeps, cfg.control_steps
     return 8 * (nstate * (2 + n_sub) + n_sub * nsens + 2 * (n_ctrl + 1)) + 4 * (num * num + 12 * num)
 
 
@@ -34,20 +34,20 @@ def _episode_fits(what: str, need: int, seconds: float) -> None:
         )
 
 
-def check(num: int, cfg: Settings, runs: int, optimizer: str = "ga") -> None:
+def check(num: int, cfg: Typed, runs: int, optimizer: str = "ga") -> None:
     """Refuse a population whose host arrays would not fit in this machine's memory (the estimate
     and the memory in the message)."""
-    key, pop = population(cfg, optimizer)
+    key, pop = cfg.population(optimizer)
     check_batch(num, cfg, pop * runs, f"setting {key}", f"lower {key} (or the number of seeds)")
 
 
-def check_batch(num: int, cfg: Settings, n: int, what: str, fix: str) -> None:
+def check_batch(num: int, cfg: Typed, n: int, what: str, fix: str) -> None:
     """Refuse ``n`` episodes of ``num`` CPGs at once where their host arrays would not fit; ``what``
     names the input that asked for them, ``fix`` says what to change."""
     one, have = host_bytes_per_individual(num, cfg), physical_bytes()
     need = n * one
     if have is not None and need > 0.8 * have:
-        _episode_fits("one episode", one, typed(cfg).episode.seconds)  # one alone too long: not the population
+        _episode_fits("one episode", one, cfg.episode.seconds)  # one alone too long: not the population
         raise MtranError(
             f"{what}: {n:,} individuals need about {need / 2**30:,.1f} GiB of memory, "
             f"this machine has {have / 2**30:,.1f} GiB: {fix}"
@@ -70,7 +70,7 @@ def device_bytes() -> int | None:
     return stats.get("bytes_limit")
 
 
-def check_device(mjm, cfg: Settings, runs: int, optimizer: str, backend: str) -> None:
+def check_device(mjm, cfg: Typed, runs: int, optimizer: str, backend: str) -> None:
     """Refuse a batch whose MJX state would not fit in the GPU's memory: twice the bytes of one world's
     MJX data per individual, above the peaks of both mjx and warp (docs/benchmarks.md)."""
     have = device_bytes()
@@ -81,8 +81,8 @@ def check_device(mjm, cfg: Settings, runs: int, optimizer: str, backend: str) ->
     from mujoco import mjx
 
     per = sum(np.asarray(x).nbytes for x in jax.tree.leaves(mjx.make_data(mjm)) if hasattr(x, "nbytes"))
-    key, pop = population(cfg, optimizer)
-    replicas = typed(cfg).fitness.replicas
+    key, pop = cfg.population(optimizer)
+    replicas = cfg.fitness.replicas
     n = pop * runs * replicas
     if 2 * per * n > 0.9 * have:
         also = " or fitness.replicas" if replicas > 1 else ""

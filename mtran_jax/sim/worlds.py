@@ -58,7 +58,7 @@ class Ranges(NamedTuple):
 
 
 def ranges(t, control_dt: float) -> Ranges:
-    """From typed settings (``settings.typed(cfg).perturb``)."""
+    """From the ``perturb`` settings."""
     return Ranges(
         float(np.deg2rad(t.joint_deg)),
         t.friction,
@@ -190,11 +190,8 @@ class Replicas(NamedTuple):
     n_ctrl: int
 
 
-def replicas(cfg, mjm: mujoco.MjModel, ep) -> Replicas | None:
+def replicas(t, mjm: mujoco.MjModel, ep) -> Replicas | None:
     """The replica plan of a run, None for one unperturbed episode per genome (K = 1)."""
-    from ..settings import typed
-
-    t = typed(cfg)
     if t.fitness.replicas == 1:
         return None
     r = ranges(t.perturb, ep.control_dt)
