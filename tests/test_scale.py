@@ -20,8 +20,7 @@ assert jax.device_count() == 4, jax.devices()
 cfg = settings.override(settings.defaults(), {"episode.seconds": 0.45, "ga.population": 8, "ga.generations": 2,
                         "ga.stop_tolerance": 0.0})
 four = evolve("two_module", sys.argv[1], cfg, backend="mjx", outputs=False)
-one = evolve("two_module", None, settings.override(cfg, {"run.devices": 1}), backend="mjx", outputs=False)
-print(json.dumps({"four": four.history, "one": one.history}))
+print(json.dumps({"four": four.history}))
 """
 
 
@@ -93,13 +92,17 @@ def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
     assert f"resume with mtran evolve --resume {two_hosts}" in errs[0].strip().splitlines()[-1]
     done = runs.load(two_hosts).generation  # the checkpoint both wrote, where metrics.jsonl ends
     assert done == len(metrics.read_text().splitlines()) >= 2
+    # one device, in this process, while the four-device one runs: the reference, and the program the resumes reuse
+    cfg = settings.override(settings.defaults(), {"episode.seconds": 0.45, "ga.population": 8, "ga.generations": 2,
+                            "ga.stop_tolerance": 0.0})  # fmt: skip
+    one = evolve("two_module", None, cfg, backend="mjx", outputs=False).history
     stdout, stderr = p.communicate(timeout=900)
     assert p.returncode == 0, stderr[-2000:]
     h = json.loads(stdout.strip().splitlines()[-1])
     hosts = [json.loads(line) for line in metrics.read_text().splitlines()][:2]
     strip = lambda rows: [{k: v for k, v in x.items() if k != "seconds"} for x in rows]  # noqa: E731
     assert strip(hosts) == strip(h["four"][0])  # same 4 devices, same per-device batch: identical
-    for a, b in zip(h["four"][0], h["one"][0], strict=True):  # XLA may reorder float sums: 1e-4 relative
+    for a, b in zip(h["four"][0], one[0], strict=True):  # XLA may reorder float sums: 1e-4 relative
         for k in ("best", "mean", "length", "loss"):
             assert abs(a[k] - b[k]) <= 1e-4 * max(1.0, abs(b[k])), (k, a[k], b[k])
     # this process has one device: the checkpoint written with four restores here and goes on
