@@ -245,6 +245,9 @@ def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():
         t.ga.population = 10
     with pytest.raises(TypeError):  # read-only as a mapping too
         t["ga"]["population"] = 10
+    assert t == t.tree and hash(t) == hash(settings.defaults()) and t.tree is not t.tree  # .tree: a copy
+    assert (t.survivors, t.control_steps, t.sensor_inputs) == (90, 1000, ())  # floor(0.6 * 150); 15 s / 15 ms
+    assert t.population("es") == ("es.population", t.es.population)
     bad = settings.defaults().tree
     bad["ga"]["s_rate"] = 2.0  # a tree edited behind override's back is still checked
     with pytest.raises(MtranError, match="ga.s_rate: must be in"):
