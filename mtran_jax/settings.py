@@ -134,8 +134,9 @@ def _make(tree: Settings) -> Typed:
 
 
 def typed(tree: Settings | Typed) -> Typed:
-    """A whole tree (``{namespace: {key: value}}``, every key) as a settings object, checked once; handed
-    one, it returns it as it is. Every function of this module that makes settings returns one."""
+    """A tree (``{namespace: {key: value}}``; keys it lacks take their defaults) as a settings object,
+    checked once; handed one, it returns it as it is. Every function of this module that makes settings
+    returns one."""
     return tree if isinstance(tree, Typed) else override(tree, {})
 
 
