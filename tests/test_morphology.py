@@ -111,7 +111,22 @@ INVALID = [
         },
         None,
     ),
-    ("falls apart", _two(active=[5, 0, 0], passive=[6, 0, 0]), "structure falls apart: m1"),
+    ("falls apart", _two(active=[5, 0, 0], passive=[6, 0, 0]), "structure falls apart: m1 not connected to m0"),
+    (
+        "touching on no connection surface",
+        {
+            "modules": [
+                {**_one(axis="z")["modules"][0]},
+                {"name": "m1", "active": [1, 1, 0], "passive": [2, 1, 0], "axis": "z"},
+            ]
+        },
+        "m0.passive at [1, 0, 0] touches m1.active at [1, 1, 0] on none of m0.passive's connection surfaces",
+    ),
+    (
+        "facing but not listed",
+        {**_two(), "connections": []},
+        "touches m1.active at [2, 0, 0] face to face, but 'connections' does not list",
+    ),
     ("bad axis", _one(axis="w"), "axis: 'w' is not one of"),
     ("bad stated connection", {**_two(), "connections": [{"active": "m1", "passive": "m1"}]}, "no facing connection"),
 ]

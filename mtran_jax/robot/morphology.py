@@ -28,17 +28,8 @@ from ..registry import Registry
 
 _TOP_KEYS = {"name", "description", "modules", "connections", "notes", "mirror"}
 _MODULE_KEYS = {"name", "active", "passive", "axis", "lattice_angles", "posture"}
-_AXES = {
-    "x": (1, 0, 0),
-    "+x": (1, 0, 0),
-    "-x": (-1, 0, 0),
-    "y": (0, 1, 0),
-    "+y": (0, 1, 0),
-    "-y": (0, -1, 0),
-    "z": (0, 0, 1),
-    "+z": (0, 0, 1),
-    "-z": (0, 0, -1),
-}
+# "x", "+x", "-x", ... "-z": the unit vectors of the lattice's axes
+_AXES = {s + k: tuple((-1 if s == "-" else 1) * int(k == c) for c in "xyz") for k in "xyz" for s in ("", "+", "-")}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -248,6 +239,25 @@ def _check_connection(modules, c: Connection, where: str) -> None:
         )
 
 
+def _touching_unmated(modules: tuple, reached: set[int]) -> str:
+    """Why two touching blocks either side of the cut do not connect ("" where none touch)."""
+    blocks = [_block(i, m, k) for i, m in enumerate(modules) for k in ("active", "passive")]
+    by_cell, name = {b.cell: b for b in blocks}, lambda x: f"{modules[x.module].name}.{x.kind}"
+    for b in (b for b in blocks if b.module in reached):
+        for d in ((1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)):
+            o = by_cell.get(tuple(c + x for c, x in zip(b.cell, d, strict=True)))
+            if o is None or o.module in reached:
+                continue
+            where = f"{name(b)} at {list(b.cell)} touches {name(o)} at {list(o.cell)}"
+            if d in b.surfaces() and tuple(-x for x in d) in o.surfaces():
+                return f" ({where} face to face, but 'connections' does not list them)"
+            return (
+                f" ({where} on none of {name(b if d not in b.surfaces() else o)}'s connection surfaces: "
+                "a block connects by its end face and the two faces normal to its joint axis)"
+            )
+    return ""
+
+
 def _connected(n_modules: int, connections) -> list[int]:
     """Module indices reachable from module 0."""
     adj: dict[int, set[int]] = {i: set() for i in range(n_modules)}
@@ -339,7 +349,8 @@ def parse(data: Any, source: str = "configuration") -> Morphology:
     reached = _connected(len(modules), connections)
     if len(reached) != len(modules):
         lost = [modules[i].name for i in range(len(modules)) if i not in reached]
-        raise _err(source, f"structure falls apart: {', '.join(lost[:4])} not connected to {modules[0].name}")
+        why = _touching_unmated(modules, set(reached))
+        raise _err(source, f"structure falls apart: {', '.join(lost[:4])} not connected to {modules[0].name}{why}")
     return Morphology(
         name=str(data.get("name", source)),
         description=str(data.get("description", "")),
