@@ -16,11 +16,14 @@ a generation.
   python experiments/transfer.py --out runs/transfer --population 20 --generations 5 --seconds 3   # reduced
   python experiments/transfer.py --out runs/robust --configs wheel --replicas 1 8 --sensory none attitude
   python experiments/transfer.py --out runs/transfer --best mtran_jax/gaits/wheel_calibrated_best.json --generations 0
+  python experiments/transfer.py --replot docs/results/robust_cpu_reduced.json   # its plot, follow-ups included
 """
 
 from __future__ import annotations
 
 import json
+import shlex
+import warnings
 from pathlib import Path
 
 import jax
@@ -181,34 +184,113 @@ def table(rows: list[dict], names: list[str]) -> str:
     return "\n".join(lines)
 
 
-def plot(rows: list[dict], names: list[str], path: Path) -> None:
-    """Per configuration, each cell (K, inputs) on the x axis: every gait's median over the fresh worlds
-    (filled) and its unperturbed fitness (hollow) on each backend."""
+def cells(rows: list[dict], entries: dict | None = None) -> dict[str, dict[str, list[dict]]]:
+    """Configuration -> cell label -> its gaits: the rows by (K, inputs), and each follow-up entry of a
+    study JSON (a dict with ``command`` and ``rows``) as a cell of its own, labelled by its command's
+    ``--stat`` and ``--set`` flags."""
+    out: dict[str, dict[str, list[dict]]] = {}
+    groups = [("", rows)] + [(_flags(e["command"]), e["rows"]) for e in (entries or {}).values()
+                            if isinstance(e, dict) and {"command", "rows"} <= set(e)]  # fmt: skip
+    for flags, group in groups:
+        for r in group:
+            label = f"K={r['replicas']}\n{r.get('sensory', 'none')}{flags}"
+            out.setdefault(r["gait"].split()[0], {}).setdefault(label, []).append(r)
+    return out
+
+
+def _flags(command: str) -> str:
+    words, said = shlex.split(command), []
+    for flag, value in zip(words, words[1:], strict=False):
+        if flag == "--stat" and value != "mean":
+            said.append(value)
+        elif flag == "--set":
+            key, _, v = value.partition("=")
+            said.append(f"{key.split('.')[-1].removeprefix('attitude_')}={v}")
+    return "".join(f"\n{x}" for x in said)
+
+
+def plot(rows: list[dict], names: list[str], path: Path, entries: dict | None = None) -> None:
+    """Per configuration, each cell on the x axis: every gait's median over the fresh worlds (filled) and
+    its unperturbed fitness (hollow) on each backend; below, where the configuration has a plain K = 1
+    cell, each gait's worst backend: its share against its speed over the worlds as a multiple of the
+    plain K = 1 cell's (dots; a ring: the cell, the median over its seeds), against the robust-gait
+    issue's wheel target (share >= 80%, speed >= 1.5x, on every backend)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    configs = list(dict.fromkeys(r["gait"].split()[0] for r in rows))
-    fig, axes = plt.subplots(1, len(configs), figsize=(4.2 * len(configs), 3.8), dpi=100, squeeze=False)
-    for ax, config in zip(axes[0], configs, strict=True):
-        mine = [r for r in rows if r["gait"].split()[0] == config]
-        cells = list(dict.fromkeys((r["replicas"], r.get("sensory", "none")) for r in mine))
-        for b, (name, color) in enumerate(zip(names, ("C0", "C1", "C2", "C3"), strict=False)):
-            for r in mine:
-                x = cells.index((r["replicas"], r.get("sensory", "none"))) + 0.12 * (b - 1)
-                j = r["judged"][name]
-                ax.plot(x, j["worlds_fitness_median"], "o", color=color, label=name if r is mine[0] else None)
-                ax.plot(x, j["fitness"], "o", mfc="none", color=color, alpha=0.5)
-        ax.set_xticks(range(len(cells)), [f"K={k}\n{s}" for k, s in cells])
+    by_config = cells(rows, entries)
+    plain = "K=1\nnone"
+    n, two = len(by_config), any(plain in c and len(c) > 1 for c in by_config.values())
+    width = max(4.2, 0.8 * max(len(c) for c in by_config.values()))  # inches per configuration
+    fig, axes = plt.subplots(1 + two, n, figsize=(width * n, 3.8 * (1 + two)), dpi=100, squeeze=False)
+    for col, (config, mine) in enumerate(by_config.items()):
+        ax = axes[0, col]
+        for x, gaits in enumerate(mine.values()):
+            for b, (name, color) in enumerate(zip(names, ("C0", "C1", "C2", "C3"), strict=False)):
+                for r in gaits:
+                    j = r["judged"][name]
+                    first = col == 0 and x == 0 and r is gaits[0]
+                    ax.plot(
+                        x + 0.12 * (b - 1), j["worlds_fitness_median"], "o", color=color, label=name if first else None
+                    )
+                    ax.plot(x + 0.12 * (b - 1), j["fitness"], "o", mfc="none", color=color, alpha=0.5)
+        ax.set_xticks(range(len(mine)), list(mine), fontsize=7)
         ax.set_title(config)
         ax.set_ylabel("fitness (eq. 7)")
         ax.grid(alpha=0.3)
+        if two:
+            _target(axes[1, col], mine, names, plain)
     axes[0, 0].legend(fontsize=8)
     fig.suptitle("each gait: median over the fresh worlds (filled), unperturbed (hollow)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def _target(ax, mine: dict[str, list[dict]], names: list[str], plain: str) -> None:
+    def table(gaits, key):  # gaits x backends; nan where a value is missing (no valid world, fitness <= 0)
+        return np.array(
+            [[np.nan if r["judged"][b][key] is None else r["judged"][b][key] for b in names] for r in gaits]
+        )
+
+    ref = np.nanmedian(table(mine[plain], "worlds_fitness_median"), 0) if plain in mine else np.zeros(1)
+    if len(mine) < 2 or not np.all(ref > 0):  # no plain cell that moves to measure speed by
+        ax.axis("off")
+        return
+    ax.fill_between([1.5, 100], 0.8, 10, color="C2", alpha=0.12, label="the wheel's target")
+    top = 1.3
+    for c, (label, gaits) in enumerate(mine.items()):
+        speed, share = table(gaits, "worlds_fitness_median") / ref, table(gaits, "keeps")
+        x, y = speed.min(1), share.min(1)  # each gait's worst backend
+        ax.plot(x, np.minimum(y, top - 0.03), ".", color=f"C{c % 10}", alpha=0.7)
+        with warnings.catch_warnings():  # a backend with no value for any seed: the cell has no point
+            warnings.simplefilter("ignore", RuntimeWarning)
+            cx, cy = np.nanmedian(speed, 0).min(), np.nanmedian(share, 0).min()  # the cell: median over its seeds
+        ax.plot(cx, min(cy, top - 0.03), "o", ms=10, mfc="none", color=f"C{c % 10}", label=label.replace("\n", " "))
+    ax.set_xscale("log")
+    ax.set_xlim(0.2, 20)
+    ax.set_ylim(0, top)
+    ax.axvline(1.0, color="k", lw=0.6, alpha=0.5)
+    ax.set_xlabel("worst backend: median over the worlds, x the plain K = 1 cell's")
+    ax.set_ylabel(f"worst backend: share of unperturbed (at most {top})")
+    ax.legend(fontsize=6, ncol=2)
+    ax.grid(alpha=0.3, which="both")
+
+
+def replot(path: Path) -> dict:
+    """Redraws a study's plot beside its JSON (``transfer.json``, or a docs file that adds follow-up
+    entries: ``{"command": ..., "rows": [...]}`` under keys of their own)."""
+    try:
+        doc = json.loads(path.read_text())
+        rows = doc["rows"]
+        names = list(rows[0]["judged"])
+    except (OSError, ValueError, KeyError, IndexError, TypeError) as e:
+        raise MtranError(f"--replot {path}: not a study's JSON ({type(e).__name__}: {e})") from None
+    plot(rows, names, path.with_suffix(".png"), entries=doc)
+    print(path.with_suffix(".png"))
+    return doc
 
 
 def main(argv=None) -> dict:
@@ -229,7 +311,10 @@ def main(argv=None) -> dict:
     ap.add_argument("--best-backend", choices=backends.NAMES, help="the backend the --best gaits evolved on")
     ap.add_argument("--settings", default=None, help="a settings file or shipped preset")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="a setting on top (repeatable)")
+    ap.add_argument("--replot", type=Path, metavar="STUDY.json", help="only redraw STUDY.png from a study's JSON")
     args = ap.parse_args(argv)
+    if args.replot:
+        return replot(args.replot)
     if args.generations == 0 and not args.best:  # it would judge nothing and write an empty table
         raise MtranError("--generations 0 judges the --best gaits only: give --best, or generations to evolve")
     args.out.mkdir(parents=True, exist_ok=True)

@@ -316,6 +316,17 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
         assert j["worlds_valid"] == 3 and j["worlds_fitness_min"] <= j["worlds_fitness_median"]
     assert rows[2]["seconds_per_generation"] > 0 and (tmp_path / "transfer.md").exists()
     assert (tmp_path / "transfer.png").stat().st_size > 10_000
+    # a study JSON's follow-up entry is a cell of its own, named by its flags; --replot redraws its plot
+    flags = "python experiments/transfer.py --stat q25 --set sensory.attitude_gain=1"
+    study = doc | {"follow_up": {"command": flags, "rows": rows[1:3]}}
+    labels = ["K=1\nnone", "K=2\nnone", "K=1\nattitude", "K=2\nattitude", "K=1\nnone\nq25\ngain=1"]
+    assert list(transfer.cells(study["rows"], study)["two_module"]) == [*labels, "K=2\nnone\nq25\ngain=1"]
+    (tmp_path / "study.json").write_text(json.dumps(study))
+    transfer.main(["--replot", str(tmp_path / "study.json")])
+    assert (tmp_path / "study.png").stat().st_size > 10_000
+    (tmp_path / "bad.json").write_text('{"rows": 3}')
+    with pytest.raises(errors.MtranError, match="not a study's JSON"):
+        transfer.main(["--replot", str(tmp_path / "bad.json")])
     with pytest.raises(errors.MtranError, match="other values of seeds"):  # its runs are of seed 0, not 0-1
         transfer.main([*args, "--seeds", "0-1", "--sensory", "none"])
     assert rows[0]["judged"]["cpu"]["keeps_own"] is None  # where the shipped gait evolved was not given

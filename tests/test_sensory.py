@@ -180,12 +180,16 @@ def test_bad_sensory_input_is_one_line():
         genome.from_json(doc | {"sensor": [[0, 0, 0], [0, 0, True]] * 2}, 4)
 
 
-def test_every_shipped_best_gait_has_its_robustness_record_and_the_robust_wheel_replays_it():
+def test_every_shipped_best_gait_has_its_robustness_record_and_the_robust_wheels_replay_it():
     for path in sorted((ROOT / "mtran_jax/gaits").glob("*_best.json")):
         rec = fidelity.load_best(path)[1]["robustness"]
         assert rec["worlds"] == 16 and rec["backend"] == "cpu" and 0 < rec["share"], path.name
-    morph, doc, g = fidelity.load_best(ROOT / "mtran_jax/gaits/wheel_robust_best.json")
-    cfg = settings.load(saved=doc["settings"])
-    assert cfg["fitness"]["replicas"] == 8  # evolved over 8 worlds; its record's nominal is the plain episode
-    m, _ = simulate.run(*_built(morph, cfg), g)
-    assert float(m.fitness) == doc["robustness"]["nominal"]
+    for name, replicas, inputs in (("wheel_robust_best", 8, "none"), ("wheel_sensory_best", 1, "attitude")):
+        morph, doc, g = fidelity.load_best(ROOT / f"mtran_jax/gaits/{name}.json")
+        cfg = settings.load(saved=doc["settings"])
+        # the robust wheel evolved over 8 worlds (its record's nominal is the plain episode); the sensory
+        # one feels its blocks, and its unperturbed episode is the one it evolved by
+        assert (cfg["fitness"]["replicas"], cfg["sensory"]["inputs"]) == (replicas, inputs)
+        m, _ = simulate.run(*_built(morph, cfg), g)
+        assert float(m.fitness) == doc["robustness"]["nominal"]
+    assert doc["robustness"]["nominal"] == doc["fitness"] and doc["robustness"]["chaos"]["spread"] < 1e-3
