@@ -275,7 +275,7 @@ def _target(ax, mine: dict[str, list[dict]], names: list[str], plain: str) -> No
     ax.axvline(1.0, color="k", lw=0.6, alpha=0.5)
     ax.set_xlabel("worst backend: median over the worlds, x the plain K = 1 cell's")
     ax.set_ylabel(f"worst backend: share of unperturbed (at most {top})")
-    ax.legend(fontsize=6, ncol=2)
+    ax.legend(fontsize=6, ncol=2, loc="upper left")
     ax.grid(alpha=0.3, which="both")
 
 
