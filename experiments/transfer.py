@@ -270,12 +270,12 @@ def _target(ax, mine: dict[str, list[dict]], names: list[str], plain: str) -> No
             cx, cy = np.nanmedian(speed, 0).min(), np.nanmedian(share, 0).min()  # the cell: median over its seeds
         ax.plot(cx, min(cy, top - 0.03), "o", ms=10, mfc="none", color=f"C{c % 10}", label=label.replace("\n", " "))
     ax.set_xscale("log")
-    ax.set_xlim(0.2, 20)
+    ax.set_xlim(0.05, 20)
     ax.set_ylim(0, top)
     ax.axvline(1.0, color="k", lw=0.6, alpha=0.5)
     ax.set_xlabel("worst backend: median over the worlds, x the plain K = 1 cell's")
     ax.set_ylabel(f"worst backend: share of unperturbed (at most {top})")
-    ax.legend(fontsize=6, ncol=2, loc="upper left")
+    ax.legend(fontsize=6, ncol=2, loc="lower right")
     ax.grid(alpha=0.3, which="both")
 
 
