@@ -254,8 +254,10 @@ def test_a_signal_is_acknowledged_at_once_and_a_second_stops_at_once_and_resumes
         f"resume with mtran evolve --resume '{out}'",
     ), lines[-1]
     assert not (out / runfolder.LOCK).exists()
-    res = runner.evolve(resume=out, generations=3, outputs=False)
-    assert [h["generation"] for h in res.history[0]] == [1, 2, 3]
+    # where it stopped depends on how fast this machine ran the generations before the signal landed
+    done = len((out / "metrics.jsonl").read_text().splitlines())
+    res = runner.evolve(resume=out, generations=done + 1, outputs=False)
+    assert done >= 2 and [h["generation"] for h in res.history[0]] == list(range(1, done + 2))
 
 
 def test_a_settings_file_that_is_a_fifo_is_refused_not_waited_on(tmp_path):
