@@ -214,7 +214,7 @@ def plot(rows: list[dict], names: list[str], path: Path, entries: dict | None = 
     its unperturbed fitness (hollow) on each backend; below, where the configuration has a plain K = 1
     cell, each gait's worst backend: its share against its speed over the worlds as a multiple of the
     plain K = 1 cell's (dots; a ring: the cell, the median over its seeds), against the robust-gait
-    issue's wheel target (share >= 80%, speed >= 1.5x, on every backend)."""
+    study's wheel target (docs/results.md: share >= 80%, speed >= 1.5x, on every backend)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -250,19 +250,19 @@ def plot(rows: list[dict], names: list[str], path: Path, entries: dict | None = 
 
 
 def _target(ax, mine: dict[str, list[dict]], names: list[str], plain: str) -> None:
-    def table(gaits, key):  # gaits x backends; nan where a value is missing (no valid world, fitness <= 0)
+    def values(gaits, key):  # gaits x backends; nan where a value is missing (no valid world, fitness <= 0)
         return np.array(
             [[np.nan if r["judged"][b][key] is None else r["judged"][b][key] for b in names] for r in gaits]
         )
 
-    ref = np.nanmedian(table(mine[plain], "worlds_fitness_median"), 0) if plain in mine else np.zeros(1)
+    ref = np.nanmedian(values(mine[plain], "worlds_fitness_median"), 0) if plain in mine else np.zeros(1)
     if len(mine) < 2 or not np.all(ref > 0):  # no plain cell that moves to measure speed by
         ax.axis("off")
         return
     ax.fill_between([1.5, 100], 0.8, 10, color="C2", alpha=0.12, label="the wheel's target")
     top = 1.3
     for c, (label, gaits) in enumerate(mine.items()):
-        speed, share = table(gaits, "worlds_fitness_median") / ref, table(gaits, "keeps")
+        speed, share = values(gaits, "worlds_fitness_median") / ref, values(gaits, "keeps")
         x, y = speed.min(1), share.min(1)  # each gait's worst backend
         ax.plot(x, np.minimum(y, top - 0.03), ".", color=f"C{c % 10}", alpha=0.7)
         with warnings.catch_warnings():  # a backend with no value for any seed: the cell has no point
