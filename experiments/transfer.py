@@ -250,6 +250,8 @@ def plot(rows: list[dict], names: list[str], path: Path, entries: dict | None = 
 
 
 def _target(ax, mine: dict[str, list[dict]], names: list[str], plain: str) -> None:
+    import matplotlib
+
     def values(gaits, key):  # gaits x backends; nan where a value is missing (no valid world, fitness <= 0)
         return np.array(
             [[np.nan if r["judged"][b][key] is None else r["judged"][b][key] for b in names] for r in gaits]
@@ -260,15 +262,16 @@ def _target(ax, mine: dict[str, list[dict]], names: list[str], plain: str) -> No
         ax.axis("off")
         return
     ax.fill_between([1.5, 100], 0.8, 10, color="C2", alpha=0.12, label="the wheel's target")
+    tab20 = matplotlib.colormaps["tab20"]  # a colour per cell: a study has more than ten
     top = 1.3
     for c, (label, gaits) in enumerate(mine.items()):
         speed, share = values(gaits, "worlds_fitness_median") / ref, values(gaits, "keeps")
         x, y = speed.min(1), share.min(1)  # each gait's worst backend
-        ax.plot(x, np.minimum(y, top - 0.03), ".", color=f"C{c % 10}", alpha=0.7)
+        ax.plot(x, np.minimum(y, top - 0.03), ".", color=tab20(c % 20), alpha=0.7)
         with warnings.catch_warnings():  # a backend with no value for any seed: the cell has no point
             warnings.simplefilter("ignore", RuntimeWarning)
             cx, cy = np.nanmedian(speed, 0).min(), np.nanmedian(share, 0).min()  # the cell: median over its seeds
-        ax.plot(cx, min(cy, top - 0.03), "o", ms=10, mfc="none", color=f"C{c % 10}", label=label.replace("\n", " "))
+        ax.plot(cx, min(cy, top - 0.03), "o", ms=10, mfc="none", color=tab20(c % 20), label=label.replace("\n", " "))
     ax.set_xscale("log")
     ax.set_xlim(0.05, 20)
     ax.set_ylim(0, top)
