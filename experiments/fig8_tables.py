@@ -4,6 +4,8 @@ For each configuration, ``--seeds`` runs evolve together in one batch (``mtran e
 the script plots the fitness curves (mean and spread over seeds), and tabulates the best gait's
 oscillation frequency (Table II) and speed (Table IV, simulation column) beside the paper's, with
 the paper's claims checked: every configuration moves, the wheel (d) has the best fitness.
+Each row also lists every seed's best generation (fitness, Hz, cm/s) and carries the best gait
+(its best.json), so the JSON alone replays it.
 
   python experiments/fig8_tables.py --out runs/fig8 [--paper] [--seeds 0-4]
   python experiments/fig8_tables.py --population 20 --generations 15 --seconds 8   # reduced
@@ -122,6 +124,7 @@ def main(argv=None):
             "settings": cfg,
         }
         (args.out / name / "best.json").write_text(json_text(doc))
+        per_seed = [max(run, key=lambda h: h["best"]) for run in r.history]  # each seed's best generation
         rows.append(
             {
                 "config": name,
@@ -133,9 +136,13 @@ def main(argv=None):
                 "speed_cm_s": 100 * found["speed"],
                 "paper_speed_cm_s": cms,
                 "seeds": seeds,
+                "seed_best_fitness": [h["best"] for h in per_seed],
+                "seed_frequency_hz": [h["frequency"] for h in per_seed],
+                "seed_speed_cm_s": [100 * h["speed"] for h in per_seed],
+                "best": doc,
             }
         )
-        print(json_text(rows[-1]), flush=True)
+        print(json_text({k: v for k, v in rows[-1].items() if k != "best"}), flush=True)
     plot(args.out / "fig8_fitness.png", results)
     doc = {"settings_preset": args.settings, "settings": pairs, "backend": args.backend, "rows": rows}
     wheel_best = max(rows, key=lambda r: r["best_fitness"])["config"] == "wheel" if "wheel" in args.configs else None

@@ -57,6 +57,9 @@ def test_fig8_tables_runs_at_a_tiny_size(tmp_path):
     d = strict((tmp_path / "fig8_tables.json").read_text())
     assert d["rows"][0]["config"] == "thread" and (tmp_path / "fig8_fitness.png").exists()
     best = strict((tmp_path / "thread" / "best.json").read_text())
+    row = d["rows"][0]
+    assert len(row["seed_speed_cm_s"]) == 2 and max(row["seed_best_fitness"]) == row["best"]["fitness"]
+    assert row["best"]["genome"] == best["genome"]  # each row carries its best gait, replayable alone
     assert best["settings"]["episode"]["seconds"] == 0.45  # replays run under the run's own settings
 
 
