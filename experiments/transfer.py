@@ -137,6 +137,7 @@ def evolved(config: str, k: int, inputs: str, args, base) -> list[dict]:
                 "seconds_per_generation": float(np.median(per)),
                 "evolved_on": json.loads((folder / "config.json").read_text())["backend"],
                 "genome": jax.tree.map(np.asarray, best["genome"]),
+                "selection": best.get("selection"),  # robustness.select's choice, None when off
                 "cfg": cfg,
             }
         )
@@ -363,6 +364,7 @@ def main(argv=None) -> dict:
                     row = {
                         "gait": f"{config} seed {r['seed']}",
                         **{x: r[x] for x in ("replicas", "sensory", "seed", "fitness_evolved", "evolved_on")},
+                        "selection": r["selection"],
                         "genome": genome.to_json(r["genome"]),
                         "chaos": judge.chaos(morph, r["cfg"], r["genome"], r["seed"]),
                     }

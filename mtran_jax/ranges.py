@@ -35,6 +35,8 @@ RANGES = {
     "robustness.worlds": (lambda v: 0 <= v <= 1024, "must be in [0, 1024] (0: no fresh worlds)"),
     "robustness.chaos": (lambda v: 0 <= v <= 1024, "must be in [0, 1024] (0: no chaos probe)"),
     "robustness.chaos_scale": (lambda v: 0 < v <= 1e-2, "must be in (0, 0.01]"),
+    "robustness.select": (lambda v: 0 <= v <= 1024, "must be in [0, 1024] (0: report the best so far)"),
+    "robustness.select_worlds": (lambda v: 1 <= v <= 1024, "must be in [1, 1024]"),
     "ga.s_rate": _unit(lo_open=True, hi_open=True),
     "ga.m_rate": _unit(),
     "ga.weight_mutation": _unit(),

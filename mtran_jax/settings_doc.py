@@ -91,6 +91,8 @@ DOC = {
     "robustness.worlds": "fresh perturbed worlds each best gait is judged on after a run",
     "robustness.chaos": "the chaos probe's copies (initial states scaled by 1 ± chaos_scale)",
     "robustness.chaos_scale": "the chaos probe's relative change of the initial states",
+    "robustness.select": "candidates per seed judged on validation worlds for the best gait (0: the best so far)",
+    "robustness.select_worlds": "the validation worlds each candidate is judged on (by fitness.replica_stat)",
     "run.seed": "the run's seed (--seeds gives a batch)",
     "run.optimizer": "ga (the paper's), es, or evosax:NAME",
     "run.backend": "auto, cpu (MuJoCo C), mjx or warp",

@@ -421,6 +421,74 @@ def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_a
     assert json.loads((tmp_path / "o" / "best.json").read_text())["robustness"] is None
 
 
+def test_selection_on_validation_worlds_picks_the_best_score_records_it_and_resumes_the_same(tmp_path):
+    import jax
+
+    from mtran_jax.analysis import select
+    from mtran_jax.run import runner, runs
+
+    cfg = tiny(**{"ga.generations": 2, "fitness.replicas": 2, "robustness.worlds": 0, "robustness.chaos": 0,
+                  "robustness.select": 4, "robustness.select_worlds": 3})  # fmt: skip
+    logs = []
+    res = runner.evolve("two_module", tmp_path / "r", cfg, seeds=[0, 1], backend="cpu", video=False, log=logs.append)
+    run = runs.load(tmp_path / "r")
+    cands = select.candidates(run.best_genomes, run.state.population, 4)
+    sim = runner.make_backend("cpu", *_model_and_episode(run))
+    again = select.scores(sim, cands, [0, 1], run.settings, sim.mjm, sim.ep)  # judged again, from outside the run
+    sim.close()
+    for r, seed in enumerate([0, 1]):
+        doc = json.loads((tmp_path / "r" / f"seed_{seed}" / "best.json").read_text())
+        rec = doc["selection"]
+        assert rec["scores"] == [float(x) for x in again[r]] and rec["chosen"] == int(np.argmax(again[r]))
+        assert doc["fitness"] == rec["scores"][rec["chosen"]] == res.best[r]["fitness"]
+        assert rec["best_so_far_fitness"] == float(run.best_fitness[r])  # the checkpoint keeps the best so far
+        chosen = jax.tree.map(lambda x, r=r, i=rec["chosen"]: np.asarray(x[r, i]), cands)
+        assert np.array_equal(np.asarray(res.best[r]["genome"].weights), chosen.weights)
+        assert any(line.startswith(f"seed {seed}: selection: ") for line in logs)
+    resumed = runner.evolve(resume=tmp_path / "r", outputs=False)  # nothing left to run: chooses again, the same
+    timeless = lambda best: [{k: v for k, v in b["selection"].items() if k != "seconds"} for b in best]  # noqa: E731
+    assert timeless(resumed.best) == timeless(res.best)
+    off = runner.evolve("two_module", tmp_path / "o", tiny(**{"ga.generations": 1, "robustness.worlds": 0,
+                        "robustness.chaos": 0}), backend="cpu", video=False)  # fmt: skip
+    assert "selection" not in off.best[0]
+    assert json.loads((tmp_path / "o" / "best.json").read_text())["selection"] is None
+    with pytest.raises(MtranError, match="robustness.select_worlds"):
+        settings.override(settings.defaults(), {"robustness.select_worlds": 0})
+
+
+def _model_and_episode(run):
+    from mtran_jax.model import episode
+    from mtran_jax.robot import mjcf, morphology
+
+    morph = morphology.parse(run.configuration, "run")
+    mjm = mjcf.build_model(morph, run.settings, connection_sensors=False)
+    return mjm, episode.make_episode(mjm, morph, run.settings)
+
+
+def test_selection_candidates_are_distinct_padded_with_the_best_and_its_worlds_are_its_own():
+    import jax
+
+    from mtran_jax.analysis import robustness, select
+    from mtran_jax.model.genome import Genome
+    from mtran_jax.sim import worlds
+
+    w = np.arange(2 * 5 * 4, dtype=np.int8).reshape(2, 5, 2, 2) % 3 - 1
+    pop = Genome(w, np.zeros((2, 5, 2, 4), np.float32), None)
+    pop.weights[0, 1:] = pop.weights[0, 0]  # run 0: a converged population, one genome five times
+    best = jax.tree.map(lambda x: x[:, 0].copy(), pop)
+    c = select.candidates(best, pop, 3)
+    assert c.weights.shape == (2, 3, 2, 2)
+    assert np.array_equal(c.weights[0], np.stack([best.weights[0]] * 3))  # nothing new: the best, padded
+    assert np.array_equal(c.weights[1], pop.weights[1, :3])  # the best, then the next two distinct members
+    assert select.candidates(best, None, 3).weights.shape == (2, 1, 2, 2)  # no population: the best alone
+    t = tiny(**{"robustness.select_worlds": 4, "robustness.worlds": 4})
+    own = select.validation_worlds(t, 0, 2, 3, 40).friction
+    r = worlds.ranges(t.perturb, t.episode.control_dt)
+    fresh = robustness.batch(jax.tree.map(lambda x: x[:1, 0], pop), [0], t, 3, 40)[1].friction[0, 1:5]
+    replica = worlds.for_generation(jax.random.PRNGKey(0), r, 4, 2, 3, 40).friction
+    assert not np.allclose(own, fresh) and not np.allclose(own, replica)
+
+
 def test_a_run_of_a_version_without_a_namespace_resumes(tmp_path):
     """A version that adds a namespace (evosax, robustness) keeps every earlier run's identity: its
     config.json lacks the namespace, its checkpoints resume."""

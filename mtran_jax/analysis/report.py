@@ -64,6 +64,8 @@ def _write_run(out: Path, morph, config_data: dict, cfg: Typed, result, log, vid
         found = max(h, key=lambda x: x["best"]) if h else {}
         g = jax.tree.map(np.asarray, b["genome"])
         replay, traj = simulate.run(mjm, ep, g)
+        if (b.get("selection") or {}).get("chosen"):  # a survivor of the last population: its metrics are the replay's
+            found = {k: float(np.asarray(getattr(replay, k))) for k in replay._fields}
         doc = {
             "configuration": config_data,
             "seed": b["seed"],
@@ -75,6 +77,7 @@ def _write_run(out: Path, morph, config_data: dict, cfg: Typed, result, log, vid
             "replay_cpu": {k: float(np.asarray(getattr(replay, k))) for k in replay._fields},
             "stopped": result.stopped[r],
             "robustness": b.get("robustness"),  # fresh worlds and the chaos probe (analysis/robustness.py)
+            "selection": b.get("selection"),  # the validation worlds' choice (analysis/select.py), None when off
             "genome": genome.to_json(g),
             "sensory": _sensory(cfg),
             "settings": cfg.tree,

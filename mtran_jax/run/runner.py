@@ -293,6 +293,8 @@ def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool, si
         if why.startswith("mean fitness constant"):  # §III-D's rule ended it before ga.generations
             log(f"seed {seed}: {why}, the stop rule (ga.stop_tolerance=0 turns it off)")
     result = Result(setup.out, loop.history, _best(setup, loop), loop.stopped, loop.warnings)
+    if setup.t.robustness.select > 0:
+        _select(sim, setup, loop, result, log)
     if setup.out is not None and outputs:
         _judge(sim, setup, result, log)
     if setup.out is not None and outputs and distributed.is_primary():
@@ -300,6 +302,20 @@ def _result(setup: Setup, loop: Loop, morph, outputs: bool, log, video: bool, si
 
         report.write_run(setup.out, morph, setup.config_data, setup.t, result, log, video)
     return result
+
+
+def _select(sim, setup: Setup, loop: Loop, result: Result, log) -> None:
+    """Each seed's best gait chosen on validation worlds (``select.choose``); the checkpointed state
+    keeps the best so far, so a resumed run chooses again from the same state."""
+    from ..analysis import select
+
+    if jax.process_count() > 1:  # the batch would have to be one global array over the processes
+        log("selection: not made in a run of several processes (the best so far is reported)")
+        return
+    population = getattr(loop.state.opt, "population", None)
+    result.best = select.choose(sim, result.best, population, setup.seeds, setup.t, sim.mjm, sim.ep)
+    for b in result.best:
+        log(f"seed {b['seed']}: selection: {select.line(b['selection'])}")
 
 
 def _judge(sim, setup: Setup, result: Result, log) -> None:

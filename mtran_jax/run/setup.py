@@ -27,6 +27,7 @@ RESUMABLE = {"ga.generations", "run.devices"}  # settings a resumed run may chan
 
 
 RESUMABLE |= {f"robustness.{k}" for k in ("worlds", "chaos", "chaos_scale")}  # what the report judges
+RESUMABLE |= {"robustness.select", "robustness.select_worlds"}  # the best gait is chosen from the final state
 
 
 def _source(data: dict, config) -> str:
