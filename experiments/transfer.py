@@ -206,6 +206,8 @@ def _flags(command: str) -> str:
             said.append(value)
         elif flag == "--set":
             key, _, v = value.partition("=")
+            if key == "robustness.select_worlds":  # a detail of the choice: its command keeps it
+                continue
             said.append(f"{key.split('.')[-1].removeprefix('attitude_')}={v}")
     return "".join(f"\n{x}" for x in said)
 
