@@ -441,6 +441,7 @@ def test_selection_on_validation_worlds_picks_the_best_score_records_it_and_resu
         rec = doc["selection"]
         assert rec["scores"] == [float(x) for x in again[r]] and rec["chosen"] == int(np.argmax(again[r]))
         assert doc["fitness"] == rec["scores"][rec["chosen"]] == res.best[r]["fitness"]
+        assert "over 3 validation worlds" in doc["fitness_of"]
         assert rec["best_so_far_fitness"] == float(run.best_fitness[r])  # the checkpoint keeps the best so far
         chosen = jax.tree.map(lambda x, r=r, i=rec["chosen"]: np.asarray(x[r, i]), cands)
         assert np.array_equal(np.asarray(res.best[r]["genome"].weights), chosen.weights)

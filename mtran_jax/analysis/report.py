@@ -18,7 +18,9 @@ from ..sim import simulate
 
 
 def _fitness_of(cfg: Typed) -> str:
-    f = cfg.fitness
+    f, v = cfg.fitness, cfg.robustness.select_worlds
+    if cfg.robustness.select > 0:  # the chosen gait's fitness is its validation score (analysis/select.py)
+        return f"the {f.replica_stat} of eq. 7 over {v} validation worlds (robustness.select); replay_cpu: unperturbed"
     if f.replicas == 1:
         return "one episode (eq. 7)"
     worlds = f"{f.replicas} perturbed worlds (fitness.replicas)"

@@ -3,10 +3,11 @@
 Under ``fitness.replicas`` K > 1 a genome's fitness is its replica statistic over one generation's
 draw of K worlds, and the best so far is the highest of many such noisy scores: it favours a genome
 whose draw was lucky (the winner's curse). ``robustness.select`` = N re-judges N candidates per seed
-(the best so far and the first N - 1 of the optimizer's population: the GA's survivors, best first)
-on ``robustness.select_worlds`` validation worlds drawn from a stream of their own (neither a run's
-replica worlds nor the robustness record's fresh worlds), each scored by the run's
-``fitness.replica_stat``; the highest becomes the seed's best gait, and its ``fitness`` is that score.
+(the best so far and the first distinct members of the optimizer's next population: the GA's
+survivors, best first, a few of them mutated) on ``robustness.select_worlds`` validation worlds drawn
+from a stream of their own (neither a run's replica worlds nor the robustness record's fresh worlds),
+each scored by the run's ``fitness.replica_stat``; the highest becomes the seed's best gait, and its
+``fitness`` is that score.
 It costs one batch of seeds x N x select_worlds episodes on the run's backend.
 """
 
