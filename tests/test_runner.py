@@ -426,6 +426,7 @@ def test_selection_on_validation_worlds_picks_the_best_score_records_it_and_resu
 
     from mtran_jax.analysis import select
     from mtran_jax.run import runner, runs
+    from mtran_jax.sim import worlds
 
     cfg = tiny(**{"ga.generations": 2, "fitness.replicas": 2, "robustness.worlds": 0, "robustness.chaos": 0,
                   "robustness.select": 4, "robustness.select_worlds": 3})  # fmt: skip
@@ -435,6 +436,15 @@ def test_selection_on_validation_worlds_picks_the_best_score_records_it_and_resu
     cands = select.candidates(run.best_genomes, run.state.population, 4)
     sim = runner.make_backend("cpu", *_model_and_episode(run))
     again = select.scores(sim, cands, [0, 1], run.settings, sim.mjm, sim.ep)  # judged again, from outside the run
+    rng = worlds.ranges(run.settings.perturb, run.settings.episode.control_dt)
+    for r, seed in enumerate([0, 1]):  # and apart: each candidate alone on worlds drawn here, the plain mean
+        key = jax.random.fold_in(jax.random.PRNGKey(select.KEY), seed)
+        own = jax.vmap(lambda k: worlds.draw(k, rng, sim.ep.num, sim.mjm.nbody, sim.ep.n_ctrl))
+        own = own(jax.random.split(key, 3))
+        for i in range(4):
+            g = jax.tree.map(lambda x, r=r, i=i: np.broadcast_to(np.asarray(x)[r, i], (1, 3) + x.shape[2:]), cands)
+            fit = np.asarray(jax.device_get(sim.evaluate(g, jax.tree.map(lambda x: x[None], own)).fitness))
+            assert np.isclose(again[r, i], fit.mean(), rtol=1e-6), (seed, i, again[r, i], fit)
     sim.close()
     for r, seed in enumerate([0, 1]):
         doc = json.loads((tmp_path / "r" / f"seed_{seed}" / "best.json").read_text())

@@ -35,7 +35,7 @@ def batch(genomes: Genome, seeds: list[int], t: Typed, nbody: int, n_ctrl: int) 
 
     def one(g: Genome, seed) -> tuple[Genome, worlds.World]:
         kw, kc = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(KEY), seed))
-        drawn = jax.vmap(lambda k: worlds.draw(k, r, num, nbody, n_ctrl))(jax.random.split(kw, m))
+        drawn = worlds.draw_many(kw, r, m, num, nbody, n_ctrl)
         nominal = jax.tree.map(lambda x: jnp.broadcast_to(x, (1 + c,) + x.shape), worlds.identity(num, nbody))
         w = jax.tree.map(lambda a, b: jnp.concatenate([a[:1], b, a[1:]]), nominal, drawn)
         scale = 1.0 + t.robustness.chaos_scale * jax.random.uniform(kc, (c, 1, 1), jnp.float32, -1.0, 1.0)

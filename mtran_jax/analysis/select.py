@@ -59,8 +59,8 @@ def candidates(best: Genome, population: Genome | None, n: int) -> Genome:
 def validation_worlds(t: Typed, seed: int, num: int, nbody: int, n_ctrl: int) -> worlds.World:
     """The ``robustness.select_worlds`` validation worlds of one seed (leading axis V)."""
     r = worlds.ranges(t.perturb, t.episode.control_dt)
-    keys = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(KEY), seed), t.robustness.select_worlds)
-    return jax.vmap(lambda k: worlds.draw(k, r, num, nbody, n_ctrl))(keys)
+    key = jax.random.fold_in(jax.random.PRNGKey(KEY), seed)
+    return worlds.draw_many(key, r, t.robustness.select_worlds, num, nbody, n_ctrl)
 
 
 def scores(backend, cands: Genome, seeds: list[int], t: Typed, mjm, ep) -> np.ndarray:

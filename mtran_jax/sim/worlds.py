@@ -103,10 +103,14 @@ def draw(key: jax.Array, r: Ranges, num: int, nbody: int, n_ctrl: int) -> World:
     )
 
 
+def draw_many(key: jax.Array, r: Ranges, count: int, num: int, nbody: int, n_ctrl: int) -> World:
+    """``count`` worlds (leading axis), one per key split from ``key``: the one draw every stream uses."""
+    return jax.vmap(lambda kk: draw(kk, r, num, nbody, n_ctrl))(jax.random.split(key, count))
+
+
 def for_generation(key: jax.Array, r: Ranges, replicas: int, num: int, nbody: int, n_ctrl: int) -> World:
     """The K worlds of one run's generation (leading axis K), from the run's optimizer key."""
-    keys = jax.random.split(jax.random.fold_in(key, SALT), replicas)
-    return jax.vmap(lambda kk: draw(kk, r, num, nbody, n_ctrl))(keys)
+    return draw_many(jax.random.fold_in(key, SALT), r, replicas, num, nbody, n_ctrl)
 
 
 def pushing(world: World, t, xp=jnp):
