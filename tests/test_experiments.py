@@ -286,12 +286,17 @@ def test_physics_study_compares_levers_on_committed_gaits(tmp_path):
 
 def test_f_layouts_evolves_each_guess_at_a_tiny_size(tmp_path):
     from experiments import f_layouts
+    from mtran_jax.robot import morphology
 
+    assert sorted(f_layouts.layouts()) == ["spider_fore_aft", "spider_sideways"]
+    for name, data in f_layouts.layouts().items():  # each guess is a four-legged body of five modules
+        assert len(morphology.parse(data, name).modules) == 5
+    # the shipped four_legged_b (fore and aft) evolves in other tests: here the guess of this script alone
     args = ["--out", str(tmp_path), "--seeds", "0", "--population", "4", "--generations", "1", "--seconds", "0.3"]
-    f_layouts.main([*args, "--backend", "cpu"])
+    f_layouts.main([*args, "--backend", "cpu", "--layouts", "spider_sideways"])
     d = strict((tmp_path / "f_layouts.json").read_text())
-    assert [r["layout"] for r in d["rows"]] == ["spider_fore_aft", "spider_sideways"]
-    assert all(r["modules"] == 5 for r in d["rows"]) and d["paper"]["speed_cm_s"] == 6.7
+    assert [r["layout"] for r in d["rows"]] == ["spider_sideways"]
+    assert d["rows"][0]["modules"] == 5 and d["paper"]["speed_cm_s"] == 6.7
     assert "| spider_sideways | 5 |" in (tmp_path / "f_layouts.md").read_text()
 
 
