@@ -239,10 +239,11 @@ def test_evolve_then_resume_from_the_command_line(tmp_path, capsys):
     assert [f.name for f in out.glob("best_gait.*")] in (["best_gait.mp4"], ["best_gait.gif"])
     rc, _, err = mtran("evolve", "two_module", "--out", str(out), "--backend", "cpu")
     assert rc == 2 and "--resume" in err
-    assert cli.main(["evolve", "--resume", str(out), "--generations", "3", "--quiet"]) == 0
+    assert cli.main(["evolve", "--resume", str(out), "--generations", "3", "--quiet", "--no-video"]) == 0
     assert len((out / "metrics.jsonl").read_text().splitlines()) == 3
     # a resumable setting on top of the run's own settings is taken; another one is refused
-    assert cli.main(["evolve", "--resume", str(out), "--generations", "4", "--set", "run.devices=1", "--quiet"]) == 0
+    resumed = ["--generations", "4", "--set", "run.devices=1", "--quiet", "--no-video"]
+    assert cli.main(["evolve", "--resume", str(out), *resumed]) == 0
     rc, _, err = mtran("evolve", "--resume", str(out), "--set", "ga.s_rate=0.5")
     assert rc == 2 and "ga.s_rate" in err and len(err.strip().splitlines()) == 1
     # what a resume cannot change is refused, never ignored: the structure, the seeds, a terrain, the folder
@@ -311,6 +312,7 @@ def test_the_deterministic_flag_is_set_before_jax_starts_and_recorded(tmp_path):
     env |= {"MTRAN_DETERMINISTIC": "0", "XDG_CACHE_HOME": str(tmp_path / "cache")}
     out = tmp_path / "r"
     run = f"evolve two_module --deterministic --population 4 --generations 1 --seconds 0.15 --out {out} --quiet"
+    run += " --no-video --set robustness.worlds=0 --set robustness.chaos=0"  # the flag and the cache, not the report
     code = f"import os; from mtran_jax import cli; cli.main({run.split()!r}); print(os.environ['XLA_FLAGS'])"
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0 and "xla_gpu_deterministic_ops=true" in p.stdout, p.stderr[-500:]
@@ -333,6 +335,7 @@ def test_a_cpu_run_keeps_jax_off_the_gpu(tmp_path):
     assert cli_evolve._intended_backend(cli.parser().parse_args(["evolve", "two_module"])) == "auto"
     run = (
         f"evolve two_module --backend cpu --population 4 --generations 1 --seconds 0.15 --out {tmp_path / 'r'} --quiet"
+        " --no-video --set robustness.worlds=0 --set robustness.chaos=0"
     )
     code = f"import jax; from mtran_jax import cli; cli.main({run.split()!r}); print(jax.config.jax_platforms)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
