@@ -463,6 +463,9 @@ def test_selection_on_validation_worlds_picks_the_best_score_records_it_and_resu
                         "robustness.chaos": 0}), backend="cpu", video=False)  # fmt: skip
     assert "selection" not in off.best[0]
     assert json.loads((tmp_path / "o" / "best.json").read_text())["selection"] is None
+    from mtran_jax.analysis import report  # asked for but not made (several processes): not a validation score
+
+    assert "validation" not in report._fitness_of(cfg, selected=False)
     with pytest.raises(MtranError, match="robustness.select_worlds"):
         settings.override(settings.defaults(), {"robustness.select_worlds": 0})
 

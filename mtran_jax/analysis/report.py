@@ -17,9 +17,11 @@ from ..settings import Typed
 from ..sim import simulate
 
 
-def _fitness_of(cfg: Typed) -> str:
+def _fitness_of(cfg: Typed, selected: bool) -> str:
+    """What a best.json's fitness is; ``selected``: the gait was chosen on validation worlds (a run of
+    several processes skips the choice and reports the best so far)."""
     f, v = cfg.fitness, cfg.robustness.select_worlds
-    if cfg.robustness.select > 0:  # the chosen gait's fitness is its validation score (analysis/select.py)
+    if selected:  # the chosen gait's fitness is its validation score (analysis/select.py)
         return f"the {f.replica_stat} of eq. 7 over {v} validation worlds (robustness.select); replay_cpu: unperturbed"
     if f.replicas == 1:
         return "one episode (eq. 7)"
@@ -72,7 +74,7 @@ def _write_run(out: Path, morph, config_data: dict, cfg: Typed, result, log, vid
             "configuration": config_data,
             "seed": b["seed"],
             "fitness": b["fitness"],
-            "fitness_of": _fitness_of(cfg),
+            "fitness_of": _fitness_of(cfg, b.get("selection") is not None),
             "found_at_generation": found.get("generation"),
             "metrics": {k: found.get(k) for k in ("length", "width", "loss", "frequency", "speed")},
             "speed_cm_s": None if found.get("speed") is None else 100 * found["speed"],
