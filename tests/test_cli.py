@@ -402,13 +402,14 @@ def test_a_run_that_keeps_no_individual_valid_warns_and_exits_1_with_its_folder_
 def test_resuming_past_a_damaged_checkpoint_is_quiet(tmp_path):
     """One bit flipped in the newest checkpoint's data: one warning line, no third-party traceback."""
     run = ["--population", "6", "--seconds", "0.3", "--backend", "cpu", "--quiet", "--no-video"]
+    run += ["--set", "robustness.worlds=0", "--set", "robustness.chaos=0"]  # the checkpoints, not the report
     rc, _, _ = mtran("evolve", "two_module", "--out", str(tmp_path / "r"), "--generations", "3", *run)
     assert rc == 0 and (tmp_path / "r" / "fitness.png").exists() and not list((tmp_path / "r").glob("best_gait.*"))
     for f in (tmp_path / "r" / "checkpoints" / "3" / "state" / "d").iterdir():
         b = bytearray(f.read_bytes())
         b[len(b) // 2] ^= 0xFF
         f.write_bytes(bytes(b))
-    rc, out, err = mtran("evolve", "--resume", str(tmp_path / "r"), "--generations", "4", "--quiet")
+    rc, out, err = mtran("evolve", "--resume", str(tmp_path / "r"), "--generations", "4", "--quiet", "--no-video")
     assert rc == 0 and "Traceback" not in err, err
     assert "checkpoint 3" in err and "damaged" in err and "resumed" in err and "at generation 2" in err
     assert json.loads(out.splitlines()[-1])["seed"] == 0 and (tmp_path / "r" / "damaged_checkpoints" / "3").is_dir()
