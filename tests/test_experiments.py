@@ -204,12 +204,26 @@ def test_rhythm_windows_a_gait_on_flat_ground_and_a_slope(tmp_path):
 
     best, again = str(GAITS / "wheel_calibrated_best.json"), tmp_path / "again.json"
     again.write_bytes((GAITS / "wheel_calibrated_best.json").read_bytes())
-    args = ["--best", best, str(again), "--labels", "a", "b", "--terrains", "slope_down", "--seconds", "1.2"]
+    terrains = ["--terrains", "slope_down", "slope_up", "downhill"]
+    args = ["--best", best, str(again), "--labels", "a", "b", *terrains, "--seconds", "1.2"]
     doc = rhythm.main([*args, "--window", "0.3", "--out", str(tmp_path)])
     a, b = doc["gaits"]
-    assert list(a["terrains"]) == ["normal", "slope_down"] and a["terrains"] == b["terrains"]
+    assert list(a["terrains"]) == ["normal", "slope_down", "slope_up", "downhill"] and a["terrains"] == b["terrains"]
     flat, slope = a["terrains"]["normal"], a["terrains"]["slope_down"]
+    # downhill is the slope that falls along the gait's own flat-ground travel (the slopes rise along +x)
+    down = a["terrains"]["downhill"]
+    assert abs(flat["travel_x_m"]) > 0.01 and down["ground"] == ("slope_up" if flat["travel_x_m"] < 0 else "slope_down")
+    assert {k: v for k, v in down.items() if k != "ground"} == {
+        k: v for k, v in a["terrains"][down["ground"]].items() if k != "ground"
+    }
+    assert [rhythm.ground(t, x) for t, x in (("downhill", -1), ("downhill", 2), ("uphill", -1), ("uneven", -1))] == [
+        "slope_up",
+        "slope_down",
+        "slope_down",
+        "uneven",
+    ]
     assert len(flat["amplitude_deg"]) == 4 and flat["t_s"][-1] == pytest.approx(1.2)
+    assert len(flat["travel_m"]) == 4 and sum(flat["travel_m"]) >= flat["distance_m"] - 1e-9  # windows cover the run
     assert flat["amplitude_share"] == 1.0 and slope["amplitude_share"] > 0 and min(flat["amplitude_deg"]) > 0
     assert (tmp_path / "rhythm.png").stat().st_size > 10_000
     with pytest.raises(SystemExit):
