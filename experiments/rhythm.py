@@ -10,7 +10,7 @@ wheel rolled down its slope "with a fixed shape": a share near 0). A plot of the
 The slopes rise along +x (``slope_up``) or fall along it (``slope_down``), whichever way a gait goes;
 ``downhill`` and ``uphill`` are the slope that falls or rises along the gait's own travel on flat ground
 (its COM's x displacement: a gait going -x goes downhill on ``slope_up``), so the paper's test "down the
-slope" is the same test for every gait.
+slope" is the same test for every gait; ``travel_x_m`` says how much of a gait's travel lies along x.
 
   python experiments/rhythm.py --best RUN_A/best.json RUN_B/best.json --labels plain sensory \\
       --terrains downhill uneven --out runs/rhythm

@@ -78,7 +78,7 @@ def test_mjx_applies_the_same_worlds_as_the_cpu_backend(two_module, mjx_backend)
     w = jax.tree.map(lambda x: x[:, 0], w)
     plain = jax.device_get(mjx_backend.evaluate(pop))
     same = jax.device_get(mjx_backend.evaluate(pop, _worlds(ep, mjm.nbody, 8)))
-    # XLA's rounding on one host moved one of these fitness values (0.4-4.8) by 7e-6: rtol alone is too tight
+    # XLA's rounding differs between hosts: a fitness near zero may move by some 1e-6, too much for rtol alone
     np.testing.assert_allclose(same.fitness, plain.fitness, rtol=1e-5, atol=1e-4)
     got = jax.device_get(mjx_backend.evaluate(one, w))
     cpu = backend.make("cpu", mjm, ep)
