@@ -59,7 +59,7 @@ def judge(path: Path, terrains: list[str], seconds: float, window: float) -> dic
     out = {"best": str(path), "terrains": {}}
     joint = travel_x = None
     for terrain in ["normal", *terrains]:
-        physical = ground(terrain, travel_x) if travel_x is not None else terrain
+        physical = ground(terrain, travel_x or 0.0)  # flat ground comes first: travel_x is its heading
         morph, mjm, ep = setup(best["configuration"], seconds, physical, base)
         m, traj = simulate.run(mjm, ep, g)
         joint = widest_joint(traj.angles) if joint is None else joint  # flat ground's widest joint throughout
