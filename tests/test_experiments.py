@@ -230,6 +230,50 @@ def test_rhythm_windows_a_gait_on_flat_ground_and_a_slope(tmp_path):
         rhythm.main(["--best", best, str(again), "--labels", "one", "--out", str(tmp_path)])
 
 
+def test_push_is_the_perturb_worlds_push_on_a_grid(tmp_path):
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from experiments import push
+    from mtran_jax import settings
+    from mtran_jax.analysis.playback import setup
+    from mtran_jax.cli import fidelity
+    from mtran_jax.sim import backend, simulate, worlds
+
+    best = GAITS / "wheel_calibrated_best.json"
+    _, doc, g = fidelity.load_best(best)
+    _, mjm, ep = setup("wheel", 1.2, "normal", settings.load(saved=doc["settings"]))
+    force = np.array([0.0, -20.0, 0.0])
+    shoved, _ = simulate.run(mjm, ep, g, push=push.shove(worlds.root_body(mjm), force, 20, 12, ep.control_dt))
+    w = worlds.identity(ep.num, mjm.nbody)._replace(
+        push=jnp.asarray(force, jnp.float32), push_from=jnp.int32(20), push_until=jnp.int32(32)
+    )
+    one = lambda t: jax.tree.map(lambda x: jnp.asarray(x)[None], t)  # noqa: E731
+    cpu = backend.make("cpu", mjm, ep)
+    world, plain = cpu.evaluate(one(g), one(w)), cpu.evaluate(one(g))
+    cpu.close()
+    # the experiment's push is a perturb world's push on the cpu backend, bitwise; and it moves the episode
+    assert np.float32(shoved.fitness).tobytes() == np.asarray(world.fitness[0]).tobytes()
+    assert abs(float(shoved.fitness) - float(plain.fitness[0])) > 1.0
+    args = ["--forces", "3", "20", "--starts", "2", "--seconds", "1.2", "--out", str(tmp_path)]
+    out = push.main(["--best", str(best), *args])
+    gait = strict((tmp_path / "push.json").read_text())["gaits"][0]
+    assert gait == json.loads(json.dumps(out["gaits"][0]))
+    rows, nominal = gait["pushes"], gait["unpushed"]["fitness"]
+    assert len(rows) == 8 and {(r["force_N"], r["side"]) for r in rows} == {(f, s) for f in (3, 20) for s in (1, -1)}
+    starts = sorted({r["start_s"] for r in rows})  # two, inside the episode, the push ending in time
+    assert len(starts) == 2 and 0 < starts[0] < starts[1] <= 1.2 - 0.2 + 1e-9
+    assert all(r["share"] == pytest.approx(r["fitness"] / nominal) for r in rows)
+    # where the root block is as a push starts: the unpushed state, so one value per start time
+    assert len({(r["start_s"], r["root_above_com_m"]) for r in rows}) == 2
+    assert all(abs(r["root_above_com_m"]) < 0.3 for r in rows)
+    assert gait["per_force"]["20.0"]["pushes"] == 4 and gait["per_force"]["3.0"]["fell"] <= 4
+    assert [s["force_N"] for s in gait["standing"]] == [0.0, 3.0, 20.0] and not gait["standing"][0]["fell"]
+    with pytest.raises(SystemExit):
+        push.main(["--best", str(best), "--forces", "-1", "--out", str(tmp_path)])
+
+
 def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
     import numpy as np
 
@@ -244,6 +288,9 @@ def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
     assert not fell_over(np.stack([start, pose([0, 1, 0], 250)]), com)  # rolled like a wheel
     assert not fell_over(np.stack([start, pose([0, 0, 1], 90)]), com)  # turned left
     assert fell_over(np.stack([start, pose([1, 0, 0], 90)]), com)  # on its side
+    along_y = np.array([0.0, 1.0])  # the travel of another episode (the same start, unpushed) decides
+    assert not fell_over(np.stack([start, pose([1, 0, 0], 90)]), com, along_y)
+    assert fell_over(np.stack([start, pose([0, 1, 0], 90)]), com, along_y)
 
 
 def test_the_mujoco_c_scripts_keep_jax_off_the_gpu(monkeypatch):

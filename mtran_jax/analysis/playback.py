@@ -28,10 +28,11 @@ def setup(config, seconds, terrain="normal", base=None):
     return morph, mjm, episode.make_episode(mjm, morph, cfg)
 
 
-def fell_over(qpos: np.ndarray, com: np.ndarray) -> bool:
-    """Ended on its side: the root block's axis that started across the direction of travel tilts more
-    than 60 degrees from the horizontal. Turning about that axis is no fall (a wheel rolls about it, a
-    thread arches about it), nor is turning about the vertical (a change of heading)."""
+def fell_over(qpos: np.ndarray, com: np.ndarray, travel: np.ndarray | None = None) -> bool:
+    """Ended on its side: the root block's axis that started across the direction of travel (the COM's,
+    or ``travel``, (2,): that of another episode of the same start) tilts more than 60 degrees from the
+    horizontal. Turning about that axis is no fall (a wheel rolls about it, a thread arches about it),
+    nor is turning about the vertical (a change of heading)."""
     import mujoco
 
     def axes(q):
@@ -39,7 +40,7 @@ def fell_over(qpos: np.ndarray, com: np.ndarray) -> bool:
         mujoco.mju_quat2Mat(m, q[3:7])
         return m.reshape(3, 3)  # columns: the block's axes in the world
 
-    travel = com[-1, :2] - com[0, :2]
+    travel = com[-1, :2] - com[0, :2] if travel is None else np.asarray(travel, float)
     travel = travel / np.linalg.norm(travel) if np.linalg.norm(travel) > 1e-3 else np.array([1.0, 0.0])
     across = np.array([-travel[1], travel[0], 0.0])
     k = int(np.argmax(np.abs(axes(qpos[0]).T @ across)))

@@ -1,0 +1,137 @@
+"""What a sideways push costs a gait, and whether it gets back on its way (the ``perturb`` push, alone).
+
+Each gait (a ``best.json``) runs on MuJoCo C under its own settings, unpushed and then pushed: a force
+of each ``--forces`` N across the structure's x axis (world y, both signs) on its root block for
+``--push-seconds``, starting at each of ``--starts`` times spread over the episode: the push of a
+``perturb`` world (``mtran_jax/sim/worlds.py``), every other range 0, on a grid instead of drawn. Per
+push: eq. 7's fitness and its share of the unpushed one, whether the structure ended on its side
+(``playback.fell_over``, across the unpushed run's travel), the root block's height above the COM as
+the push starts (where the force acts), and the COM's travel from the push's end to the episode's end
+as a share of the unpushed run's over the same window (``after_share``: does it get back on its way?).
+The same structure standing still (its CPG at rest: zero weights and states) takes the same forces:
+the push a motionless body of this shape survives.
+
+  python experiments/push.py --best mtran_jax/gaits/wheel_robust_best.json --forces 2.5 5 10 --out runs/push
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+import mtran_jax  # noqa: F401
+from mtran_jax import settings
+from mtran_jax.analysis.playback import fell_over, setup
+from mtran_jax.cli import Parser, fidelity, script
+from mtran_jax.jsonfile import json_text
+from mtran_jax.run import runner
+from mtran_jax.sim import simulate, worlds
+
+
+def shove(root: int, force: np.ndarray, start: int, steps: int, control_dt: float):
+    """``simulate.run``'s push: ``force`` (3,) N on body ``root`` over control steps [start, start + steps),
+    as ``worlds.pushing`` applies a world's push on every backend."""
+
+    def push(time: float, d) -> None:
+        t = int(time / control_dt + 1e-9)  # the control step this physics step belongs to
+        d.xfrc_applied[root, :3] = force if start <= t < start + steps else 0.0
+
+    return push
+
+
+def after(com: np.ndarray, step: int) -> float:
+    """The COM's horizontal travel from control step ``step`` to the episode's end, m."""
+    return float(np.linalg.norm(com[-1, :2] - com[step, :2]))
+
+
+def episode_row(mjm, ep, g, force: float, side: int, start: int, steps: int, base: dict) -> dict:
+    push = shove(worlds.root_body(mjm), np.array([0.0, side * force, 0.0]), start, steps, ep.control_dt)
+    m, traj = simulate.run(mjm, ep, g, push=push)
+    end = min(start + steps, ep.n_ctrl)
+    free = mjm.body_jntadr[worlds.root_body(mjm)]  # the root's free joint: its qpos starts with its position
+    root_z = traj.qpos[start - 1, mjm.jnt_qposadr[free] + 2] if start else traj.com[0, 2]  # as the push starts
+    share = float(m.fitness) / base["fitness"] if base["fitness"] > 0 else None
+    nominal_after = after(base["com"], end)
+    return {
+        "force_N": force,
+        "side": side,
+        "start_s": start * ep.control_dt,
+        "fitness": float(m.fitness),
+        "share": share,
+        "fell": fell_over(traj.qpos, traj.com, base["travel"]),
+        "root_above_com_m": float(root_z - traj.com[start, 2]),
+        "after_share": after(traj.com, end) / nominal_after if nominal_after > 1e-3 else None,
+    }
+
+
+def judge(path: Path, forces: list[float], starts: int, push_seconds: float, seconds: float | None = None) -> dict:
+    _, best, g = fidelity.load_best(path)
+    cfg = settings.load(saved=best.get("settings"), source=str(path))
+    _, mjm, ep = setup(best["configuration"], seconds or cfg.episode.seconds, "normal", cfg)
+    steps = max(1, int(round(push_seconds / ep.control_dt)))
+    grid = np.linspace(0, ep.n_ctrl - steps, starts + 2)[1:-1].round().astype(int)  # inside, evenly
+    m, traj = simulate.run(mjm, ep, g)
+    base = {"fitness": float(m.fitness), "com": traj.com, "fell": fell_over(traj.qpos, traj.com)}
+    base["travel"] = traj.com[-1, :2] - traj.com[0, :2]  # falls are judged across the unpushed run's travel
+    rows = [episode_row(mjm, ep, g, f, s, int(t), steps, base) for f in forces for s in (1, -1) for t in grid]
+    standing = []
+    for f in [0.0, *forces]:
+        push = shove(worlds.root_body(mjm), np.array([0.0, f, 0.0]), int(grid[0]), steps, ep.control_dt)
+        _, still = simulate.run(mjm, ep, None, push=push)
+        standing.append({"force_N": f, "fell": fell_over(still.qpos, still.com, base["travel"])})
+    return {
+        "best": str(path),
+        "configuration": best["configuration"] if isinstance(best["configuration"], str) else "custom",
+        "unpushed": {"fitness": base["fitness"], "fell": base["fell"]},
+        "per_force": {str(f): summary([r for r in rows if r["force_N"] == f]) for f in forces},
+        "standing": standing,
+        "pushes": rows,
+    }
+
+
+def summary(rows: list[dict]) -> dict:
+    """A force's pushes in numbers: the median share, how many keep 80% of the fitness, fall, roll on."""
+    share = np.array([np.nan if r["share"] is None else r["share"] for r in rows])
+    on = np.array([np.nan if r["after_share"] is None else r["after_share"] for r in rows])
+    return {
+        "pushes": len(rows),
+        "median_share": float(np.nanmedian(share)) if np.isfinite(share).any() else None,
+        "kept_80": int(np.sum(share >= 0.8)),
+        "fell": int(sum(r["fell"] for r in rows)),
+        "median_after_share": float(np.nanmedian(on)) if np.isfinite(on).any() else None,
+    }
+
+
+def main(argv=None) -> dict:
+    runner.cpu_only()  # MuJoCo C only
+    ap = Parser(description=__doc__.splitlines()[0])
+    ap.add_argument("--best", type=Path, nargs="+", required=True, help="best.json of each gait")
+    ap.add_argument("--forces", type=float, nargs="+", default=[2.5, 5.0, 10.0], help="N, each pushed both ways")
+    ap.add_argument("--starts", type=int, default=10, help="push start times, spread evenly over the episode")
+    ap.add_argument("--push-seconds", type=float, default=0.2)
+    ap.add_argument("--seconds", type=float, default=None, help="episode length (default: the gait's own)")
+    ap.add_argument("--out", type=Path, default=Path("runs/push"))
+    args = ap.parse_args(argv)
+    bad_seconds = args.seconds is not None and args.seconds <= 0
+    if args.starts < 1 or args.push_seconds <= 0 or min(args.forces) <= 0 or bad_seconds:
+        ap.error("--starts must be >= 1; --push-seconds, --seconds and every --forces value > 0")
+    args.out.mkdir(parents=True, exist_ok=True)
+    gaits = [judge(p, args.forces, args.starts, args.push_seconds, args.seconds) for p in args.best]
+    doc = {"push_seconds": args.push_seconds, "starts": args.starts, "gaits": gaits}
+    (args.out / "push.json").write_text(json_text(doc, indent=1))
+    for g in gaits:
+        stood = ", ".join(f"{s['force_N']:g} N {'falls' if s['fell'] else 'stands'}" for s in g["standing"][1:])
+        print(f"{g['best']}: unpushed {g['unpushed']['fitness']:.1f}; standing still: {stood}")
+        for f, s in g["per_force"].items():
+            after_txt = "n/a" if s["median_after_share"] is None else f"{100 * s['median_after_share']:.0f}%"
+            share_txt = "n/a" if s["median_share"] is None else f"{100 * s['median_share']:.0f}%"
+            print(
+                f"  {f} N: median share {share_txt}, {s['kept_80']}/{s['pushes']} keep 80%, {s['fell']} fell, "
+                f"rolls on {after_txt} of its unpushed travel after the push"
+            )
+    return doc
+
+
+if __name__ == "__main__":
+    script(main)
