@@ -172,11 +172,15 @@ def test_a_best_json_with_broken_settings_is_named(tmp_path):
     assert rc == 2 and err.strip() == said + "setting ga.population: must be at least 4"
 
 
-def test_validate_show_export(tmp_path):
+def test_validate_show_export(tmp_path, capsys):
     assert cli.main(["validate", "wheel"]) == 0
     png = tmp_path / "w.png"
     assert cli.main(["show", "wheel", "--out", str(png), "--width", "160", "--height", "120"]) == 0
     assert png.stat().st_size > 1000
+    # the wheel's 12 joints all turn about its axle: a planar mechanism; (a)'s legs also swing about x
+    assert "joint axes at rest: 12 along y (planar: no joint moves the body across y)" in capsys.readouterr().out
+    assert cli.main(["show", "four_legged"]) == 0
+    assert "joint axes at rest: 2 along x, 16 along y\n" in capsys.readouterr().out
     xml = tmp_path / "m.xml"
     assert cli.main(["export-mjcf", "four_legged", "--out", str(xml)]) == 0
     assert cli.main(["export-mjcf", "two_module", "--out", str(tmp_path / "new" / "m.xml")]) == 0  # folders made

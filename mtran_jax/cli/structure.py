@@ -35,7 +35,25 @@ def _summary(morph, m) -> str:
     ]
     d = mjcf.init_data(m)
     lines.append(f"  centre of mass at rest: {d.subtree_com[1].round(3).tolist()} m")
+    lines.append(f"  joint axes at rest: {_axes(m, d)}")
     return "\n".join(lines)
+
+
+def _axes(m, d) -> str:
+    """How many joints turn about each world axis at rest; all about one axis: a planar mechanism, whose
+    joints cannot move it across that axis (a sideways push is met by the shape alone)."""
+    import mujoco
+    import numpy as np
+
+    mujoco.mj_kinematics(m, d)
+    axes = d.xaxis[m.jnt_type == mujoco.mjtJoint.mjJNT_HINGE]
+    names = ["x", "y", "z"]
+    near = [names[int(np.argmax(np.abs(a)))] if np.max(np.abs(a)) > 0.99 else "other" for a in axes]
+    counts = {n: near.count(n) for n in [*names, "other"] if n in near}
+    text = ", ".join(f"{c} along {n}" if n != "other" else f"{c} oblique" for n, c in counts.items())
+    if len(counts) == 1 and "other" not in counts:
+        text += f" (planar: no joint moves the body across {next(iter(counts))})"
+    return text
 
 
 MAX_PIXELS = 8192  # a side of a picture
