@@ -9,7 +9,7 @@ push: eq. 7's fitness and its share of the unpushed one, whether the structure e
 the push starts (where the force acts), and the COM's travel from the push's end to the episode's end
 as a share of the unpushed run's over the same window (``after_share``: does it get back on its way?).
 The same structure standing still (its CPG at rest: zero weights and states) takes the same forces:
-the push a motionless body of this shape survives.
+the push a motionless body of this shape survives, and by bisection the largest it takes.
 
   python experiments/push.py --best mtran_jax/gaits/wheel_robust_best.json --forces 2.5 5 10 --out runs/push
 """
@@ -75,17 +75,26 @@ def judge(path: Path, forces: list[float], starts: int, push_seconds: float, sec
     base = {"fitness": float(m.fitness), "com": traj.com, "fell": fell_over(traj.qpos, traj.com)}
     base["travel"] = traj.com[-1, :2] - traj.com[0, :2]  # falls are judged across the unpushed run's travel
     rows = [episode_row(mjm, ep, g, f, s, int(t), steps, base) for f in forces for s in (1, -1) for t in grid]
-    standing = []
-    for f in [0.0, *forces]:
+
+    def stands(f: float) -> bool:  # the structure at rest (no CPG), pushed as the first grid start
         push = shove(worlds.root_body(mjm), np.array([0.0, f, 0.0]), int(grid[0]), steps, ep.control_dt)
         _, still = simulate.run(mjm, ep, None, push=push)
-        standing.append({"force_N": f, "fell": fell_over(still.qpos, still.com, base["travel"])})
+        return not fell_over(still.qpos, still.com, base["travel"])
+
+    standing = [{"force_N": f, "fell": not stands(f)} for f in [0.0, *forces]]
+    lo, hi = 0.0, 2.0 * max(forces)  # the largest push it takes at rest, by bisection to 1/64 of hi
+    if stands(hi):
+        lo = hi
+    for _ in range(6 if lo < hi else 0):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if stands(mid) else (lo, mid)
     return {
         "best": str(path),
         "configuration": best["configuration"] if isinstance(best["configuration"], str) else "custom",
         "unpushed": {"fitness": base["fitness"], "fell": base["fell"]},
         "per_force": {str(f): summary([r for r in rows if r["force_N"] == f]) for f in forces},
         "standing": standing,
+        "standing_takes_N": lo,  # at rest it stands this push and falls at standing_takes_N + 2 max(forces) / 64
         "pushes": rows,
     }
 
@@ -122,7 +131,10 @@ def main(argv=None) -> dict:
     (args.out / "push.json").write_text(json_text(doc, indent=1))
     for g in gaits:
         stood = ", ".join(f"{s['force_N']:g} N {'falls' if s['fell'] else 'stands'}" for s in g["standing"][1:])
-        print(f"{g['best']}: unpushed {g['unpushed']['fitness']:.1f}; standing still: {stood}")
+        print(
+            f"{g['best']}: unpushed {g['unpushed']['fitness']:.1f}; standing still: {stood} "
+            f"(takes {g['standing_takes_N']:.2f} N)"
+        )
         for f, s in g["per_force"].items():
             after_txt = "n/a" if s["median_after_share"] is None else f"{100 * s['median_after_share']:.0f}%"
             share_txt = "n/a" if s["median_share"] is None else f"{100 * s['median_share']:.0f}%"

@@ -270,6 +270,9 @@ def test_push_is_the_perturb_worlds_push_on_a_grid(tmp_path):
     assert all(abs(r["root_above_com_m"]) < 0.3 for r in rows)
     assert gait["per_force"]["20.0"]["pushes"] == 4 and gait["per_force"]["3.0"]["fell"] <= 4
     assert [s["force_N"] for s in gait["standing"]] == [0.0, 3.0, 20.0] and not gait["standing"][0]["fell"]
+    # at rest the wheel stands 3 N and falls at 20 N: the largest push it takes lies between, on the grid
+    assert [s["fell"] for s in gait["standing"]] == [False, False, True]
+    assert 3.0 <= gait["standing_takes_N"] < 20.0 and (gait["standing_takes_N"] / (40 / 64)).is_integer()
     with pytest.raises(SystemExit):
         push.main(["--best", str(best), "--forces", "-1", "--out", str(tmp_path)])
 
