@@ -8,7 +8,7 @@ push: eq. 7's fitness and its share of the unpushed one, whether the structure e
 (``playback.fell_over``, across the unpushed run's travel), the root block's height above the COM as
 the push starts (where the force acts), and the COM's travel from the push's end to the episode's end
 as a share of the unpushed run's over the same window (``after_share``: does it get back on its way?).
-The same structure standing still (its CPG at rest: zero weights and states) takes the same forces:
+The same structure standing still (the position servo holding its start posture) takes the same forces:
 the push a motionless body of this shape survives, and by bisection the largest it takes.
 
   python experiments/push.py --best mtran_jax/gaits/wheel_robust_best.json --forces 2.5 5 10 --out runs/push
@@ -76,25 +76,29 @@ def judge(path: Path, forces: list[float], starts: int, push_seconds: float, sec
     base["travel"] = traj.com[-1, :2] - traj.com[0, :2]  # falls are judged across the unpushed run's travel
     rows = [episode_row(mjm, ep, g, f, s, int(t), steps, base) for f in forces for s in (1, -1) for t in grid]
 
-    def stands(f: float) -> bool:  # the structure at rest (no CPG), pushed as the first grid start
+    hold = np.tile(mjm.key("init").qpos[ep.qadr], (ep.n_ctrl, 1))  # the servo holds the start posture
+
+    def stands(f: float) -> bool:  # the structure at rest, pushed as the first grid start
         push = shove(worlds.root_body(mjm), np.array([0.0, f, 0.0]), int(grid[0]), steps, ep.control_dt)
-        _, still = simulate.run(mjm, ep, None, push=push)
+        _, still = simulate.run(mjm, ep, playback=hold, push=push)
         return not fell_over(still.qpos, still.com, base["travel"])
 
     standing = [{"force_N": f, "fell": not stands(f)} for f in [0.0, *forces]]
-    lo, hi = 0.0, 2.0 * max(forces)  # the largest push it takes at rest, by bisection to 1/64 of hi
-    if stands(hi):
-        lo = hi
-    for _ in range(6 if lo < hi else 0):
-        mid = (lo + hi) / 2
-        lo, hi = (mid, hi) if stands(mid) else (lo, mid)
+    fallen = sorted(s["force_N"] for s in standing if s["fell"])
+    lo, hi = max(s["force_N"] for s in standing if not s["fell"] and s["force_N"] < (fallen or [np.inf])[0]), None
+    if fallen:  # the largest push it takes at rest: bisection between the forces that bracket it
+        hi = fallen[0]
+        for _ in range(6):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if stands(mid) else (lo, mid)
     return {
         "best": str(path),
         "configuration": best["configuration"] if isinstance(best["configuration"], str) else "custom",
         "unpushed": {"fitness": base["fitness"], "fell": base["fell"]},
         "per_force": {str(f): summary([r for r in rows if r["force_N"] == f]) for f in forces},
         "standing": standing,
-        "standing_takes_N": lo,  # at rest it stands this push and falls at standing_takes_N + 2 max(forces) / 64
+        "standing_takes_N": lo,  # at rest it stands this push; with none of the forces falling, at least this
+        "standing_falls_N": hi,  # and falls at this one (None: no force given topples it)
         "pushes": rows,
     }
 
@@ -133,7 +137,8 @@ def main(argv=None) -> dict:
         stood = ", ".join(f"{s['force_N']:g} N {'falls' if s['fell'] else 'stands'}" for s in g["standing"][1:])
         print(
             f"{g['best']}: unpushed {g['unpushed']['fitness']:.1f}; standing still: {stood} "
-            f"(takes {g['standing_takes_N']:.2f} N)"
+            f"(takes {g['standing_takes_N']:.2f} N"
+            + (f", falls at {g['standing_falls_N']:.2f} N)" if g["standing_falls_N"] else ")")
         )
         for f, s in g["per_force"].items():
             after_txt = "n/a" if s["median_after_share"] is None else f"{100 * s['median_after_share']:.0f}%"

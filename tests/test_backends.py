@@ -88,6 +88,7 @@ def tiny_warp(two_module):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("warp")  # one worker builds Warp's kernels, once
 def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp, mjx_evaluate):
     mjm, ep, pop = tiny_warp
     out = {"mjx": jax.device_get(mjx_evaluate(pop))}  # the program the rollout tests compiled
@@ -103,6 +104,7 @@ def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp, mjx_eval
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("warp")  # one worker builds Warp's kernels, once
 def test_warp_overflow_is_detected_and_reported(tiny_warp):
     mjm, ep, pop = tiny_warp
     _, n = MjxBackend(mjm, ep, impl="warp", sizes=Sizes(1, 4)).evaluate_with_overflow(pop)
@@ -114,6 +116,7 @@ def test_warp_overflow_is_detected_and_reported(tiny_warp):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("warp")  # one worker builds Warp's kernels, once
 def test_warp_evolution_reports_overflow_and_resumes(tmp_path, tiny_warp):
     cfg = settings.override(
         settings.defaults(), {"episode.seconds": 0.3, "ga.population": 8, "ga.generations": 2, "physics.contacts": 1}

@@ -256,23 +256,24 @@ def test_push_is_the_perturb_worlds_push_on_a_grid(tmp_path):
     # the experiment's push is a perturb world's push on the cpu backend, bitwise; and it moves the episode
     assert np.float32(shoved.fitness).tobytes() == np.asarray(world.fitness[0]).tobytes()
     assert abs(float(shoved.fitness) - float(plain.fitness[0])) > 1.0
-    args = ["--forces", "3", "20", "--starts", "2", "--seconds", "1.2", "--out", str(tmp_path)]
+    args = ["--forces", "3", "40", "--starts", "2", "--seconds", "1.2", "--out", str(tmp_path)]
     out = push.main(["--best", str(best), *args])
     gait = strict((tmp_path / "push.json").read_text())["gaits"][0]
     assert gait == json.loads(json.dumps(out["gaits"][0]))
     rows, nominal = gait["pushes"], gait["unpushed"]["fitness"]
-    assert len(rows) == 8 and {(r["force_N"], r["side"]) for r in rows} == {(f, s) for f in (3, 20) for s in (1, -1)}
+    assert len(rows) == 8 and {(r["force_N"], r["side"]) for r in rows} == {(f, s) for f in (3, 40) for s in (1, -1)}
     starts = sorted({r["start_s"] for r in rows})  # two, inside the episode, the push ending in time
     assert len(starts) == 2 and 0 < starts[0] < starts[1] <= 1.2 - 0.2 + 1e-9
     assert all(r["share"] == pytest.approx(r["fitness"] / nominal) for r in rows)
     # where the root block is as a push starts: the unpushed state, so one value per start time
     assert len({(r["start_s"], r["root_above_com_m"]) for r in rows}) == 2
     assert all(abs(r["root_above_com_m"]) < 0.3 for r in rows)
-    assert gait["per_force"]["20.0"]["pushes"] == 4 and gait["per_force"]["3.0"]["fell"] <= 4
-    assert [s["force_N"] for s in gait["standing"]] == [0.0, 3.0, 20.0] and not gait["standing"][0]["fell"]
-    # at rest the wheel stands 3 N and falls at 20 N: the largest push it takes lies between, on the grid
+    assert gait["per_force"]["40.0"]["pushes"] == 4 and gait["per_force"]["3.0"]["fell"] <= 4
+    assert [s["force_N"] for s in gait["standing"]] == [0.0, 3.0, 40.0]
+    # at rest the wheel stands 3 N and falls at 40 N: the largest push it takes lies between, to 37/64 N
     assert [s["fell"] for s in gait["standing"]] == [False, False, True]
-    assert 3.0 <= gait["standing_takes_N"] < 20.0 and (gait["standing_takes_N"] / (40 / 64)).is_integer()
+    takes, falls = gait["standing_takes_N"], gait["standing_falls_N"]
+    assert 3.0 <= takes < falls <= 40.0 and falls - takes == pytest.approx(37 / 64)
     with pytest.raises(SystemExit):
         push.main(["--best", str(best), "--forces", "-1", "--out", str(tmp_path)])
 
