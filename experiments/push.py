@@ -24,7 +24,8 @@ import mtran_jax  # noqa: F401
 from mtran_jax import settings
 from mtran_jax.analysis.playback import fell_over, setup
 from mtran_jax.cli import Parser, fidelity, script
-from mtran_jax.jsonfile import json_text
+from mtran_jax.errors import MtranError
+from mtran_jax.jsonfile import json_text, read_json
 from mtran_jax.run import runner
 from mtran_jax.sim import simulate, worlds
 
@@ -116,16 +117,63 @@ def summary(rows: list[dict]) -> dict:
     }
 
 
+def plot(path: Path, doc: dict, labels: list[str]) -> None:
+    """Per force (columns) each push's share of the unpushed fitness against its start time (top) and
+    against the root block's height above the COM as it starts (bottom); x: it fell, o: it stayed up."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    forces = list(doc["gaits"][0]["per_force"])
+    fig, axes = plt.subplots(2, len(forces), figsize=(3.2 * len(forces), 6), dpi=100, sharey=True, squeeze=False)
+    for k, (g, label) in enumerate(zip(doc["gaits"], labels, strict=True)):
+        colour = f"C{k}"
+        for c, f in enumerate(forces):
+            rows = [r for r in g["pushes"] if str(r["force_N"]) == f and r["share"] is not None]
+            for fell, marker in ((False, "o"), (True, "x")):
+                mine = [r for r in rows if r["fell"] == fell]
+                kw = {"color": colour, "marker": marker, "linestyle": "none", "alpha": 0.8}
+                axes[0, c].plot([r["start_s"] for r in mine], [r["share"] for r in mine], **kw)
+                axes[1, c].plot([r["root_above_com_m"] for r in mine], [r["share"] for r in mine], **kw)
+            axes[0, c].plot([], [], color=colour, marker="o", linestyle="none", label=label)
+            axes[0, c].set_title(f"{float(f):g} N for {doc['push_seconds']:g} s")
+    for ax in axes[1]:
+        ax.axvline(0.0, color="0.6", linewidth=0.8)
+        ax.set_xlabel("root block above the COM at the push (m)")
+    for ax in axes[0]:
+        ax.set_xlabel("push starts (s)")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("share of the unpushed fitness")
+    axes[0, -1].legend(fontsize=7, title="x fell, o stayed up", title_fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def main(argv=None) -> dict:
     runner.cpu_only()  # MuJoCo C only
     ap = Parser(description=__doc__.splitlines()[0])
-    ap.add_argument("--best", type=Path, nargs="+", required=True, help="best.json of each gait")
+    ap.add_argument("--best", type=Path, nargs="+", help="best.json of each gait")
+    ap.add_argument("--labels", nargs="+", help="a name per gait for the plot (default: its file)")
+    ap.add_argument("--replot", type=Path, help="draw push.png again from a push.json, beside it")
     ap.add_argument("--forces", type=float, nargs="+", default=[2.5, 5.0, 10.0], help="N, each pushed both ways")
     ap.add_argument("--starts", type=int, default=10, help="push start times, spread evenly over the episode")
     ap.add_argument("--push-seconds", type=float, default=0.2)
     ap.add_argument("--seconds", type=float, default=None, help="episode length (default: the gait's own)")
     ap.add_argument("--out", type=Path, default=Path("runs/push"))
     args = ap.parse_args(argv)
+    if args.replot:
+        doc = read_json(args.replot)
+        if not isinstance(doc, dict) or not isinstance(doc.get("gaits"), list) or not doc["gaits"]:
+            raise MtranError(f"{args.replot}: not a push.json (no 'gaits')")
+        plot(args.replot.with_suffix(".png"), doc, args.labels or [g["best"] for g in doc["gaits"]])
+        return doc
+    if not args.best:
+        ap.error("--best (or --replot) is required")
+    labels = args.labels or [str(p) for p in args.best]
+    if len(labels) != len(args.best):
+        ap.error(f"--labels: {len(labels)} names for {len(args.best)} gaits")
     bad_seconds = args.seconds is not None and args.seconds <= 0
     if args.starts < 1 or args.push_seconds <= 0 or min(args.forces) <= 0 or bad_seconds:
         ap.error("--starts must be >= 1; --push-seconds, --seconds and every --forces value > 0")
@@ -133,6 +181,7 @@ def main(argv=None) -> dict:
     gaits = [judge(p, args.forces, args.starts, args.push_seconds, args.seconds) for p in args.best]
     doc = {"push_seconds": args.push_seconds, "starts": args.starts, "gaits": gaits}
     (args.out / "push.json").write_text(json_text(doc, indent=1))
+    plot(args.out / "push.png", doc, labels)
     for g in gaits:
         stood = ", ".join(f"{s['force_N']:g} N {'falls' if s['fell'] else 'stands'}" for s in g["standing"][1:])
         print(

@@ -274,8 +274,20 @@ def test_push_is_the_perturb_worlds_push_on_a_grid(tmp_path):
     assert [s["fell"] for s in gait["standing"]] == [False, False, True]
     takes, falls = gait["standing_takes_N"], gait["standing_falls_N"]
     assert 3.0 <= takes < falls <= 40.0 and falls - takes == pytest.approx(37 / 64)
+    assert (tmp_path / "push.png").stat().st_size > 10_000
+    (tmp_path / "again").mkdir()
+    (tmp_path / "again" / "p.json").write_text((tmp_path / "push.json").read_text())
+    push.main(["--replot", str(tmp_path / "again" / "p.json"), "--labels", "wheel"])
+    assert (tmp_path / "again" / "p.png").stat().st_size > 10_000
+    from mtran_jax.errors import MtranError
+
+    (tmp_path / "bad.json").write_text('{"gaits": []}')
+    with pytest.raises(MtranError, match="not a push.json"):
+        push.main(["--replot", str(tmp_path / "bad.json")])
     with pytest.raises(SystemExit):
         push.main(["--best", str(best), "--forces", "-1", "--out", str(tmp_path)])
+    with pytest.raises(SystemExit):
+        push.main(["--best", str(best), "--labels", "a", "b", "--out", str(tmp_path)])
 
 
 def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
