@@ -2,10 +2,17 @@
 
 import os
 
-import jax
-import pytest
+if "XLA_FLAGS" not in os.environ:
+    import mtran_jax._env  # noqa: F401  (the project's own XLA flags for this jaxlib, as a user's process has them)
 
-import mtran_jax  # noqa: F401  (process defaults before jax loads)
+    # the tests compile far more than they run: without its optimisation passes XLA's CPU backend compiles
+    # in about two thirds of the time (the suite's processes inherit it; every comparison is within one setting)
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} --xla_backend_optimization_level=0".strip()
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
+
+import mtran_jax  # noqa: E402, F401  (process defaults before jax loads)
 
 # compiled programs are cached on disk between test runs, and shared with the command-line runs the
 # tests start (JAX reads these variables at start-up): the same small programs compile once per suite

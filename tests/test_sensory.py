@@ -181,16 +181,44 @@ def test_bad_sensory_input_is_one_line():
         genome.from_json(doc | {"sensor": [[0, 0, 0], [0, 0, True]] * 2}, 4)
 
 
+REPLAY = """
+import json, sys
+from mtran_jax import settings
+from mtran_jax.cli import fidelity
+from mtran_jax.model import episode
+from mtran_jax.robot import mjcf
+from mtran_jax.sim import simulate
+out = []
+for path in sys.argv[1:]:
+    morph, doc, g = fidelity.load_best(path)
+    cfg = settings.load(saved=doc["settings"])
+    mjm = mjcf.build_model(morph, cfg, connection_sensors=False)
+    out.append(float(simulate.run(mjm, episode.make_episode(mjm, morph, cfg), g)[0].fitness))
+print(json.dumps(out))
+"""
+
+
 def test_every_shipped_best_gait_has_its_robustness_record_and_the_robust_wheels_replay_it():
+    import json
+    import os
+    import subprocess
+    import sys
+
     for path in sorted((ROOT / "mtran_jax/gaits").glob("*_best.json")):
         rec = fidelity.load_best(path)[1]["robustness"]
         assert rec["worlds"] == 16 and rec["backend"] == "cpu" and 0 < rec["share"], path.name
-    for name, replicas, inputs in (("wheel_robust_best", 8, "none"), ("wheel_sensory_best", 1, "attitude")):
-        morph, doc, g = fidelity.load_best(ROOT / f"mtran_jax/gaits/{name}.json")
+    wheels = {"wheel_robust_best": (8, "none"), "wheel_sensory_best": (1, "attitude")}
+    paths = [str(ROOT / f"mtran_jax/gaits/{name}.json") for name in wheels]
+    # replayed as a user's process replays them: the XLA flags mtran sets, not the suite's unoptimised ones
+    env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
+    p = subprocess.run([sys.executable, "-c", REPLAY, *paths], env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    replayed = json.loads(p.stdout.strip().splitlines()[-1])
+    for (name, (replicas, inputs)), fitness in zip(wheels.items(), replayed, strict=True):
+        _, doc, _ = fidelity.load_best(ROOT / f"mtran_jax/gaits/{name}.json")
         cfg = settings.load(saved=doc["settings"])
         # the robust wheel evolved over 8 worlds (its record's nominal is the plain episode); the sensory
         # one feels its blocks, and its unperturbed episode is the one it evolved by
         assert (cfg["fitness"]["replicas"], cfg["sensory"]["inputs"]) == (replicas, inputs)
-        m, _ = simulate.run(*_built(morph, cfg), g)
-        assert float(m.fitness) == doc["robustness"]["nominal"]
+        assert fitness == doc["robustness"]["nominal"], name
     assert doc["robustness"]["nominal"] == doc["fitness"] and doc["robustness"]["chaos"]["spread"] < 1e-3
