@@ -51,7 +51,8 @@ def episode_row(mjm, ep, g, force: float, side: int, start: int, steps: int, bas
     m, traj = simulate.run(mjm, ep, g, push=push)
     end = min(start + steps, ep.n_ctrl)
     free = mjm.body_jntadr[worlds.root_body(mjm)]  # the root's free joint: its qpos starts with its position
-    root_z = traj.qpos[start - 1, mjm.jnt_qposadr[free] + 2] if start else traj.com[0, 2]  # as the push starts
+    q = traj.qpos[start - 1] if start else mjm.key("init").qpos  # the state as the push starts
+    root_z = q[mjm.jnt_qposadr[free] + 2]
     share = float(m.fitness) / base["fitness"] if base["fitness"] > 0 else None
     nominal_after = after(base["com"], end)
     return {
@@ -85,23 +86,31 @@ def judge(path: Path, forces: list[float], starts: int, push_seconds: float, sec
         return not fell_over(still.qpos, still.com, base["travel"])
 
     standing = [{"force_N": f, "fell": not stands(f)} for f in [0.0, *forces]]
-    fallen = sorted(s["force_N"] for s in standing if s["fell"])
-    lo, hi = max(s["force_N"] for s in standing if not s["fell"] and s["force_N"] < (fallen or [np.inf])[0]), None
-    if fallen:  # the largest push it takes at rest: bisection between the forces that bracket it
-        hi = fallen[0]
-        for _ in range(6):
-            mid = (lo + hi) / 2
-            lo, hi = (mid, hi) if stands(mid) else (lo, mid)
+    lo, hi = bracket(stands, standing)
     return {
         "best": str(path),
         "configuration": best["configuration"] if isinstance(best["configuration"], str) else "custom",
         "unpushed": {"fitness": base["fitness"], "fell": base["fell"]},
         "per_force": {str(f): summary([r for r in rows if r["force_N"] == f]) for f in forces},
         "standing": standing,
-        "standing_takes_N": lo,  # at rest it stands this push; with none of the forces falling, at least this
+        "standing_takes_N": lo,  # at rest it stands this push (with none of the forces falling, at least this)
         "standing_falls_N": hi,  # and falls at this one (None: no force given topples it)
         "pushes": rows,
     }
+
+
+def bracket(stands, standing: list[dict], halvings: int = 6) -> tuple[float | None, float | None]:
+    """(the largest push it takes, the smallest it falls at), N: from the forces tried (``standing``),
+    narrowed by bisection with ``stands(force) -> bool``; None where no force tried stands (it falls
+    unpushed) or none falls."""
+    fallen = sorted(s["force_N"] for s in standing if s["fell"])
+    hi = fallen[0] if fallen else None
+    lo = max((s["force_N"] for s in standing if not s["fell"] and (hi is None or s["force_N"] < hi)), default=None)
+    if lo is not None and hi is not None:
+        for _ in range(halvings):
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if stands(mid) else (lo, mid)
+    return lo, hi
 
 
 def summary(rows: list[dict]) -> dict:
@@ -184,11 +193,10 @@ def main(argv=None) -> dict:
     plot(args.out / "push.png", doc, labels)
     for g in gaits:
         stood = ", ".join(f"{s['force_N']:g} N {'falls' if s['fell'] else 'stands'}" for s in g["standing"][1:])
-        print(
-            f"{g['best']}: unpushed {g['unpushed']['fitness']:.1f}; standing still: {stood} "
-            f"(takes {g['standing_takes_N']:.2f} N"
-            + (f", falls at {g['standing_falls_N']:.2f} N)" if g["standing_falls_N"] else ")")
-        )
+        takes, falls = g["standing_takes_N"], g["standing_falls_N"]
+        limit = "falls unpushed" if takes is None else f"takes {takes:.2f} N"
+        limit += "" if falls is None or takes is None else f", falls at {falls:.2f} N"
+        print(f"{g['best']}: unpushed {g['unpushed']['fitness']:.1f}; standing still: {stood} ({limit})")
         for f, s in g["per_force"].items():
             after_txt = "n/a" if s["median_after_share"] is None else f"{100 * s['median_after_share']:.0f}%"
             share_txt = "n/a" if s["median_share"] is None else f"{100 * s['median_share']:.0f}%"

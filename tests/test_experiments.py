@@ -290,6 +290,17 @@ def test_push_is_the_perturb_worlds_push_on_a_grid(tmp_path):
         push.main(["--best", str(best), "--labels", "a", "b", "--out", str(tmp_path)])
 
 
+def test_the_push_a_body_takes_at_rest_is_bracketed_by_the_forces_tried_then_halved():
+    from experiments import push
+
+    tried = lambda *fell: [{"force_N": f, "fell": x} for f, x in zip((0.0, 5.0, 10.0), fell, strict=True)]  # noqa: E731
+    stands = lambda f: f <= 7.3  # noqa: E731
+    lo, hi = push.bracket(stands, tried(False, False, True))
+    assert 5.0 <= lo <= 7.3 < hi <= 10.0 and hi - lo == 5.0 / 64
+    assert push.bracket(stands, tried(False, False, False)) == (10.0, None)  # nothing tried topples it
+    assert push.bracket(lambda f: False, tried(True, True, True)) == (None, 0.0)  # it falls unpushed
+
+
 def test_rolling_or_turning_is_no_fall_but_ending_on_a_side_is():
     import numpy as np
 
