@@ -226,7 +226,7 @@ def plot(rows: list[dict], names: list[str], path: Path, entries: dict | None = 
     by_config = cells(rows, entries)
     plain = "K=1\nnone"
     n, two = len(by_config), any(plain in c and len(c) > 1 for c in by_config.values())
-    width = max(4.2, 0.8 * max(len(c) for c in by_config.values()))  # inches per configuration
+    width = max(6.0, 0.8 * max(len(c) for c in by_config.values()))  # inches per configuration
     fig, axes = plt.subplots(1 + two, n, figsize=(width * n, 3.8 * (1 + two)), dpi=100, squeeze=False)
     for col, (config, mine) in enumerate(by_config.items()):
         ax = axes[0, col]

@@ -207,7 +207,11 @@ def test_every_shipped_best_gait_has_its_robustness_record_and_the_robust_wheels
     for path in sorted((ROOT / "mtran_jax/gaits").glob("*_best.json")):
         rec = fidelity.load_best(path)[1]["robustness"]
         assert rec["worlds"] == 16 and rec["backend"] == "cpu" and 0 < rec["share"], path.name
-    wheels = {"wheel_robust_best": (8, "none"), "wheel_sensory_best": (1, "attitude")}
+    wheels = {
+        "wheel_robust_best": (8, "none"),
+        "wheel_sensory_paper_best": (8, "attitude"),
+        "wheel_sensory_best": (1, "attitude"),
+    }
     paths = [str(ROOT / f"mtran_jax/gaits/{name}.json") for name in wheels]
     # replayed as a user's process replays them: the XLA flags mtran sets, not the suite's unoptimised ones
     env = {k: v for k, v in os.environ.items() if k != "XLA_FLAGS"}
@@ -221,4 +225,5 @@ def test_every_shipped_best_gait_has_its_robustness_record_and_the_robust_wheels
         # one feels its blocks, and its unperturbed episode is the one it evolved by
         assert (cfg["fitness"]["replicas"], cfg["sensory"]["inputs"]) == (replicas, inputs)
         assert fitness == doc["robustness"]["nominal"], name
+    _, doc, _ = fidelity.load_best(ROOT / "mtran_jax/gaits/wheel_sensory_best.json")  # K = 1: evolved unperturbed
     assert doc["robustness"]["nominal"] == doc["fitness"] and doc["robustness"]["chaos"]["spread"] < 1e-3
