@@ -285,13 +285,15 @@ def test_the_calibrated_settings_preset_changes_only_the_motor(tmp_path):
     assert m.actuator_biasprm[0, 2] == pytest.approx(-1.9 / 3.14159265, rel=1e-5)  # tau = Ts u - (Ts/w0) omega
 
 
-def test_the_robust_settings_preset_turns_on_replicas_only():
+def test_the_robust_settings_preset_turns_on_replicas_and_the_sensory_cpg_only():
     from mtran_jax import settings
 
     base, rob = settings.defaults(), settings.from_file("robust")
     changed = {f"{ns}.{k}" for ns in base for k in base[ns] if base[ns][k] != rob[ns][k]}
-    assert changed == {"fitness.replicas"} and rob["fitness"]["replicas"] == 8
-    assert rob["fitness"]["replica_stat"] == "mean" and rob["sensory"]["inputs"] == "none"
+    assert changed == {"fitness.replicas", "sensory.inputs", "sensory.attitude_gain"}
+    assert rob["fitness"]["replicas"] == 8 and rob["fitness"]["replica_stat"] == "mean"
+    assert rob["sensory"]["inputs"] == "attitude" and rob["sensory"]["attitude_gain"] == 1.0
+    assert rob["sensory"]["start"] == "random"
 
 
 @pytest.mark.parametrize("value,expected", [(None, True), ("0", False)])
