@@ -45,7 +45,7 @@ FRESH_KEY = 2**31 - 7  # the fresh worlds' key: no run's optimizer key folds int
 
 
 def fresh_worlds(cfg, mjm, ep, count: int) -> worlds.World:
-    r = worlds.ranges(cfg.perturb, ep.control_dt)
+    r = worlds.ranges(cfg.perturb, ep.control_dt, worlds.structure_mass(mjm))
     return worlds.for_generation(jax.random.PRNGKey(FRESH_KEY), r, count, ep.num, mjm.nbody, ep.n_ctrl)
 
 

@@ -88,6 +88,7 @@ RANGES = {
     "perturb.stall_torque": _unit(hi_open=True),
     "perturb.no_load_speed": _unit(hi_open=True),
     "perturb.push_force": (lambda v: 0 <= v <= 1000, "must be in [0, 1000] N"),
+    "perturb.push_accel": (lambda v: 0 <= v <= 100, "must be in [0, 100] m/s^2 (0: push by perturb.push_force)"),
     "perturb.push_seconds": _NOT_NEGATIVE,
     "cpg.beta": _NOT_NEGATIVE,
     "cpg.a": (lambda v: v >= 0, "must not be negative (the weights give the coupling its sign)"),

@@ -332,6 +332,11 @@ def _relations(tree: Settings) -> list[tuple[bool, str, str]]:
             f"must be at most episode.seconds ({ep['seconds']}) when fitness.replicas > 1",
         ),
         (
+            tree["perturb"]["push_force"] == 0 or tree["perturb"]["push_accel"] == 0,
+            "perturb.push_accel",
+            "set perturb.push_force=0 with it (the push is a force or an acceleration, not both)",
+        ),
+        (
             abs(steps - round(steps)) <= 1e-6,
             "physics.timestep",
             f"must divide episode.control_dt ({ep['control_dt']}) into whole substeps",

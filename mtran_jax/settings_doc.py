@@ -66,6 +66,8 @@ DOC = {
     "perturb.stall_torque": "a perturbed world's stall torque, ± share",
     "perturb.no_load_speed": "a perturbed world's no-load speed, ± share",
     "perturb.push_force": "a perturbed world's sideways push on the root, N",
+    "perturb.push_accel": "the push as an acceleration of the whole structure instead, m/s^2 (force = its mass"
+    " times this: the same shove for every structure; set perturb.push_force=0 with it)",
     "perturb.push_seconds": "how long the push lasts, s",
     "ga.population": "the GA's population (Table I: 150)",
     "ga.generations": "generations of a run (Table I: 150)",

@@ -436,7 +436,7 @@ def test_selection_on_validation_worlds_picks_the_best_score_records_it_and_resu
     cands = select.candidates(run.best_genomes, run.state.population, 4)
     sim = runner.make_backend("cpu", *_model_and_episode(run))
     again = select.scores(sim, cands, [0, 1], run.settings, sim.mjm, sim.ep)  # judged again, from outside the run
-    rng = worlds.ranges(run.settings.perturb, run.settings.episode.control_dt)
+    rng = worlds.ranges(run.settings.perturb, run.settings.episode.control_dt, worlds.structure_mass(sim.mjm))
     for r, seed in enumerate([0, 1]):  # and apart: each candidate alone on worlds drawn here, the plain mean
         key = jax.random.fold_in(jax.random.PRNGKey(select.KEY), seed)
         own = jax.vmap(lambda k: worlds.draw(k, rng, sim.ep.num, sim.mjm.nbody, sim.ep.n_ctrl))
@@ -496,9 +496,9 @@ def test_selection_candidates_are_distinct_padded_with_the_best_and_its_worlds_a
     assert np.array_equal(c.weights[1], pop.weights[1, :3])  # the best, then the next two distinct members
     assert select.candidates(best, None, 3).weights.shape == (2, 1, 2, 2)  # no population: the best alone
     t = tiny(**{"robustness.select_worlds": 4, "robustness.worlds": 4})
-    own = select.validation_worlds(t, 0, 2, 3, 40).friction
-    r = worlds.ranges(t.perturb, t.episode.control_dt)
-    fresh = robustness.batch(jax.tree.map(lambda x: x[:1, 0], pop), [0], t, 3, 40)[1].friction[0, 1:5]
+    own = select.validation_worlds(t, 0, 2, 3, 40, 0.8).friction
+    r = worlds.ranges(t.perturb, t.episode.control_dt, 0.8)
+    fresh = robustness.batch(jax.tree.map(lambda x: x[:1, 0], pop), [0], t, 3, 40, 0.8)[1].friction[0, 1:5]
     replica = worlds.for_generation(jax.random.PRNGKey(0), r, 4, 2, 3, 40).friction
     assert not np.allclose(own, fresh) and not np.allclose(own, replica)
 

@@ -12,6 +12,7 @@ import pytest
 from mtran_jax import settings
 from mtran_jax.errors import MtranError
 from mtran_jax.model import fitness, genome
+from mtran_jax.robot import mjcf, morphology
 from mtran_jax.run import runner
 from mtran_jax.sim import backend, worlds
 
@@ -102,6 +103,20 @@ def test_worlds_come_from_the_key_within_the_ranges():
     assert np.all(a.push_until - a.push_from == 13) and np.all(a.push_from >= 0) and np.all(a.push_until <= 100)
 
 
+def test_a_push_by_acceleration_is_the_mass_times_it_whatever_the_structure():
+    t = settings.override(settings.defaults(), ["perturb.push_force=0", "perturb.push_accel=2.5"])
+    fixed = settings.override(settings.defaults(), ["perturb.push_force=6"])
+    for name, mass in (("single", 0.4), ("wheel", 2.4)):  # the modules' masses: 0.15 + 0.15 + 0.1 kg
+        mjm = mjcf.build_model(morphology.load(name), t)
+        assert worlds.structure_mass(mjm) == pytest.approx(mass) == pytest.approx(float(np.sum(mjm.body_mass)))
+    r = worlds.ranges(t.perturb, 0.015, 2.4)
+    assert r.push_force == pytest.approx(6.0) and r._replace(push_force=6.0) == worlds.ranges(fixed.perturb, 0.015, 2.4)
+    assert worlds.ranges(t.perturb, 0.015, 0.4).push_force == pytest.approx(1.0)  # one module: 1 N, not 6
+    assert worlds.ranges(fixed.perturb, 0.015, 0.4).push_force == 6.0  # a force is a force whatever the mass
+    a = worlds.for_generation(jax.random.PRNGKey(3), worlds.ranges(t.perturb, 0.015, 0.4), 8, 4, 5, 100)
+    assert np.allclose(np.abs(a.push[:, 1]), 1.0) and not np.any(a.push[:, [0, 2]])
+
+
 def test_aggregate_mean_fails_on_any_failed_world_and_quantiles_take_one_world():
     f = jnp.array([[1.0, 2.0, 3.0, 4.0], [1.0, fitness.WORST, 3.0, 4.0]])
     valid = f > fitness.WORST
@@ -145,6 +160,25 @@ def test_one_replica_is_the_plain_run_and_replicas_resume_exactly(tmp_path, two_
     assert key(whole)[:2] != key(plain)
 
 
+def test_a_push_by_acceleration_runs_and_judges_as_the_force_it_makes(tmp_path, two_module):
+    from mtran_jax.analysis import robustness
+
+    morph, mjm, ep, cfg = two_module
+    by_accel = ["fitness.replicas=2", "perturb.push_force=0", "perturb.push_accel=5"]
+    by_force = ["fitness.replicas=2", "perturb.push_force=4"]  # 0.8 kg x 5 m/s^2
+    key = lambda rows: [(r["best"], r["mean"], r["std"]) for r in rows]  # noqa: E731
+    accel = key(_run(tmp_path, "accel", 2, by_accel))
+    assert accel == key(_run(tmp_path, "force", 2, by_force)) and accel != key(_run(tmp_path, "ten", 2, by_force[:1]))
+    pop = genome.population(jax.random.PRNGKey(5), 1, morph.num, cfg)
+    cpu = backend.make("cpu", mjm, ep)
+    try:
+        recs = [robustness.judge(cpu, pop, [0], settings.override(cfg, p), mjm, ep)[0] for p in (by_accel, by_force)]
+    finally:
+        cpu.close()
+    strip = [{k: v for k, v in r.items() if k != "seconds"} for r in recs]
+    assert strip[0] == strip[1] and strip[0]["worlds"] == 16  # the fresh worlds pushed alike
+
+
 @pytest.mark.parametrize(
     "pair, said",
     [
@@ -152,6 +186,8 @@ def test_one_replica_is_the_plain_run_and_replicas_resume_exactly(tmp_path, two_
         ("fitness.replica_stat=q30", "setting fitness.replica_stat: 'q30' is not one of mean, min"),
         ("perturb.friction=1.5", "setting perturb.friction: must be in [0, 1)"),
         ("perturb.push_force=-1", "setting perturb.push_force: must be in [0, 1000] N"),
+        ("perturb.push_accel=-1", "setting perturb.push_accel: must be in [0, 100] m/s^2"),
+        ("perturb.push_accel=2.8", "setting perturb.push_accel: set perturb.push_force=0 with it"),
         ("perturb.push_seconds=99 fitness.replicas=2", "setting perturb.push_seconds: must be at most episode.seconds"),
         ("perturb.joint_deg=nan", "setting perturb.joint_deg: must be a finite number"),
     ],
@@ -181,9 +217,9 @@ def test_a_robustness_record_is_the_same_for_the_same_gait_and_draws_worlds_no_r
         assert rec["nominal"] == float(plain.fitness[r]) and rec["worlds"] == 16 and rec["chaos"]["draws"] == 4
         assert rec["q10"] <= rec["median"] <= rec["q90"]
         assert rec["share"] == (rec["median"] / rec["nominal"] if rec["nominal"] > 0 else None)
-    _, w = robustness.batch(pop, [3, 4], cfg, mjm.nbody, ep.n_ctrl)
+    _, w = robustness.batch(pop, [3, 4], cfg, mjm.nbody, ep.n_ctrl, worlds.structure_mass(mjm))
     assert w.friction.shape == (2, 1 + 16 + 4) and float(w.friction[0, 0]) == 1.0 and float(w.friction[0, -1]) == 1.0
-    r = worlds.ranges(cfg.perturb, ep.control_dt)
+    r = worlds.ranges(cfg.perturb, ep.control_dt, worlds.structure_mass(mjm))
     for seed in (3, 4):  # a run's replica worlds start from PRNGKey(seed): none of them is a probe's world
         ran = worlds.for_generation(jax.random.PRNGKey(seed), r, 16, ep.num, mjm.nbody, ep.n_ctrl)
         probe = np.asarray(w.friction[seed - 3, 1:17])
@@ -195,7 +231,7 @@ def test_the_chaos_probe_moves_only_the_initial_states_within_its_scale(two_modu
 
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(5), 1, morph.num, cfg)
-    g, _ = robustness.batch(pop, [0], cfg, mjm.nbody, ep.n_ctrl)
+    g, _ = robustness.batch(pop, [0], cfg, mjm.nbody, ep.n_ctrl, 0.8)
     init, base = np.asarray(g.init[0], np.float64), np.asarray(pop.init[0], np.float64)
     assert (np.asarray(g.weights[0]) == np.asarray(pop.weights[0])).all() and (init[:17] == base).all()
     moved = np.abs(init[17:] - base) / np.maximum(np.abs(base), 1e-30)

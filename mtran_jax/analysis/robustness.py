@@ -26,12 +26,14 @@ from ..sim import worlds
 KEY = 0x0B57  # the probe's own stream
 
 
-def batch(genomes: Genome, seeds: list[int], t: Typed, nbody: int, n_ctrl: int) -> tuple[Genome, worlds.World]:
+def batch(
+    genomes: Genome, seeds: list[int], t: Typed, nbody: int, n_ctrl: int, mass: float
+) -> tuple[Genome, worlds.World]:
     """(genomes, worlds) of shape (runs, 1 + M + C): each run's gait in its nominal world, in M fresh
-    worlds, and C chaos copies in the nominal world."""
+    worlds, and C chaos copies in the nominal world (``mass``: the structure's, kg)."""
     m, c = t.robustness.worlds, t.robustness.chaos
     num = genomes.weights.shape[-1]
-    r = worlds.ranges(t.perturb, t.episode.control_dt)
+    r = worlds.ranges(t.perturb, t.episode.control_dt, mass)
 
     def one(g: Genome, seed) -> tuple[Genome, worlds.World]:
         kw, kc = jax.random.split(jax.random.fold_in(jax.random.PRNGKey(KEY), seed))
@@ -69,7 +71,7 @@ def judge(backend, genomes: Genome, seeds: list[int], cfg: Typed, mjm, ep) -> li
     if t.worlds == 0 and t.chaos == 0:
         return None
     t0 = time.time()
-    g, w = batch(genomes, seeds, cfg, mjm.nbody, ep.n_ctrl)
+    g, w = batch(genomes, seeds, cfg, mjm.nbody, ep.n_ctrl, worlds.structure_mass(mjm))
     fit = np.asarray(jax.tree.map(np.asarray, backend.evaluate(g, w)).fitness)
     seconds = round(time.time() - t0, 2)
     return [record(f, t.worlds, t.chaos, t.chaos_scale, backend.name, seconds) for f in fit]

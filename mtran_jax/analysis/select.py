@@ -56,9 +56,10 @@ def candidates(best: Genome, population: Genome | None, n: int) -> Genome:
     return jax.tree.map(gather, best, pop)
 
 
-def validation_worlds(t: Typed, seed: int, num: int, nbody: int, n_ctrl: int) -> worlds.World:
-    """The ``robustness.select_worlds`` validation worlds of one seed (leading axis V)."""
-    r = worlds.ranges(t.perturb, t.episode.control_dt)
+def validation_worlds(t: Typed, seed: int, num: int, nbody: int, n_ctrl: int, mass: float) -> worlds.World:
+    """The ``robustness.select_worlds`` validation worlds of one seed (leading axis V; ``mass``: the
+    structure's, kg)."""
+    r = worlds.ranges(t.perturb, t.episode.control_dt, mass)
     key = jax.random.fold_in(jax.random.PRNGKey(KEY), seed)
     return worlds.draw_many(key, r, t.robustness.select_worlds, num, nbody, n_ctrl)
 
@@ -67,7 +68,8 @@ def scores(backend, cands: Genome, seeds: list[int], t: Typed, mjm, ep) -> np.nd
     """(runs, n'): each candidate's ``fitness.replica_stat`` over its seed's validation worlds."""
     runs, n = cands.weights.shape[:2]
     v = t.robustness.select_worlds
-    w = jax.vmap(lambda s: validation_worlds(t, s, ep.num, mjm.nbody, ep.n_ctrl))(jnp.asarray(seeds, jnp.int32))
+    mass = worlds.structure_mass(mjm)
+    w = jax.vmap(lambda s: validation_worlds(t, s, ep.num, mjm.nbody, ep.n_ctrl, mass))(jnp.asarray(seeds, jnp.int32))
     w = jax.tree.map(lambda x: jnp.broadcast_to(x[:, None], (runs, n) + x.shape[1:]), w)  # (runs, n, V, ...)
     g = jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x)[:, :, None], (runs, n, v) + x.shape[2:]), cands)
     m = jax.device_get(backend.evaluate(g, w))

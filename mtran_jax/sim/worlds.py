@@ -8,8 +8,10 @@ A ``World`` holds multipliers and offsets, the identity world changing nothing:
 - ``friction``: the ground's friction, factor 1 ± ``perturb.friction``;
 - ``mass``: each body's mass and inertia, factor 1 ± ``perturb.mass``;
 - ``stall`` and ``speed``: the motor's stall torque and no-load speed, factors 1 ± the ranges;
-- ``push``: one horizontal force of ``perturb.push_force`` N across the structure's x axis (the
-  sign drawn), on the root body for ``perturb.push_seconds`` from a control step drawn.
+- ``push``: one horizontal force across the structure's x axis (the sign drawn), on the root body for
+  ``perturb.push_seconds`` from a control step drawn: ``perturb.push_force`` N, or, where
+  ``perturb.push_accel`` is set instead, that acceleration times the structure's mass (the same shove
+  for a light structure as for a heavy one).
 
 Every draw is uniform within its range. In a generation every individual of a run meets the same K
 worlds (common random numbers, so the ranking compares genomes, not worlds), drawn from the run's
@@ -53,19 +55,19 @@ class Ranges(NamedTuple):
     mass: float
     stall: float
     speed: float
-    push_force: float  # N
+    push_force: float  # N, the mass times perturb.push_accel where that is set
     push_steps: int  # control steps the push lasts
 
 
-def ranges(t, control_dt: float) -> Ranges:
-    """From the ``perturb`` settings."""
+def ranges(t, control_dt: float, mass: float) -> Ranges:
+    """From the ``perturb`` settings, for a structure of ``mass`` kg (``structure_mass``)."""
     return Ranges(
         float(np.deg2rad(t.joint_deg)),
         t.friction,
         t.mass,
         t.stall_torque,
         t.no_load_speed,
-        t.push_force,
+        t.push_accel * mass if t.push_accel > 0 else t.push_force,  # F = m a
         int(round(t.push_seconds / control_dt)),
     )
 
@@ -125,6 +127,11 @@ FIELDS = ("geom_friction", "body_mass", "body_inertia", "body_subtreemass", "act
 def root_body(mjm: mujoco.MjModel) -> int:
     """The body the push acts on: the one of the robot's free joint."""
     return int(mjm.jnt_bodyid[np.flatnonzero(mjm.jnt_type == mujoco.mjtJoint.mjJNT_FREE)[0]])
+
+
+def structure_mass(mjm: mujoco.MjModel) -> float:
+    """The robot's nominal mass, kg: the subtree of its root body."""
+    return float(mjm.body_subtreemass[root_body(mjm)])
 
 
 def subtrees(mjm: mujoco.MjModel) -> np.ndarray:
@@ -198,7 +205,7 @@ def replicas(t, mjm: mujoco.MjModel, ep) -> Replicas | None:
     """The replica plan of a run, None for one unperturbed episode per genome (K = 1)."""
     if t.fitness.replicas == 1:
         return None
-    r = ranges(t.perturb, ep.control_dt)
+    r = ranges(t.perturb, ep.control_dt, structure_mass(mjm))
     return Replicas(t.fitness.replicas, t.fitness.replica_stat, r, ep.num, mjm.nbody, ep.n_ctrl)
 
 
