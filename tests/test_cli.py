@@ -285,12 +285,19 @@ def test_the_calibrated_settings_preset_changes_only_the_motor(tmp_path):
     assert m.actuator_biasprm[0, 2] == pytest.approx(-1.9 / 3.14159265, rel=1e-5)  # tau = Ts u - (Ts/w0) omega
 
 
-def test_the_robust_settings_preset_turns_on_replicas_and_the_sensory_cpg_only():
+def test_the_robust_settings_preset_turns_on_replicas_the_sensory_cpg_and_the_push_by_mass_only():
     from mtran_jax import settings
 
     base, rob = settings.defaults(), settings.from_file("robust")
     changed = {f"{ns}.{k}" for ns in base for k in base[ns] if base[ns][k] != rob[ns][k]}
-    assert changed == {"fitness.replicas", "sensory.inputs", "sensory.attitude_gain"}
+    assert changed == {
+        "fitness.replicas",
+        "sensory.inputs",
+        "sensory.attitude_gain",
+        "perturb.push_force",
+        "perturb.push_accel",
+    }
+    assert rob["perturb"]["push_force"] == 0 and rob["perturb"]["push_accel"] == 2.8
     assert rob["fitness"]["replicas"] == 8 and rob["fitness"]["replica_stat"] == "mean"
     assert rob["sensory"]["inputs"] == "attitude" and rob["sensory"]["attitude_gain"] == 1.0
     assert rob["sensory"]["start"] == "random"
