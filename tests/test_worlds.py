@@ -167,16 +167,18 @@ def test_a_push_by_acceleration_runs_and_judges_as_the_force_it_makes(tmp_path, 
     by_accel = ["fitness.replicas=2", "perturb.push_force=0", "perturb.push_accel=5"]
     by_force = ["fitness.replicas=2", "perturb.push_force=4"]  # 0.8 kg x 5 m/s^2
     key = lambda rows: [(r["best"], r["mean"], r["std"]) for r in rows]  # noqa: E731
-    accel = key(_run(tmp_path, "accel", 2, by_accel))
-    assert accel == key(_run(tmp_path, "force", 2, by_force)) and accel != key(_run(tmp_path, "ten", 2, by_force[:1]))
+    assert key(_run(tmp_path, "accel", 2, by_accel)) == key(_run(tmp_path, "force", 2, by_force))
     pop = genome.population(jax.random.PRNGKey(5), 1, morph.num, cfg)
+    few = ["robustness.worlds=6", "robustness.chaos=0"]
     cpu = backend.make("cpu", mjm, ep)
+    judge = lambda pairs: robustness.judge(cpu, pop, [0], settings.override(cfg, pairs + few), mjm, ep)[0]  # noqa: E731
     try:
-        recs = [robustness.judge(cpu, pop, [0], settings.override(cfg, p), mjm, ep)[0] for p in (by_accel, by_force)]
+        recs, unpushed = [judge(by_accel), judge(by_force)], judge(["perturb.push_force=0"])
     finally:
         cpu.close()
     strip = [{k: v for k, v in r.items() if k != "seconds"} for r in recs]
-    assert strip[0] == strip[1] and strip[0]["worlds"] == 16  # the fresh worlds pushed alike
+    assert strip[0] == strip[1] and strip[0]["worlds"] == 6  # the fresh worlds pushed alike
+    assert unpushed["median"] != strip[0]["median"]  # and the push is felt
 
 
 @pytest.mark.parametrize(
