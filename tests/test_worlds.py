@@ -108,7 +108,7 @@ def test_a_push_by_acceleration_is_the_mass_times_it_whatever_the_structure():
     fixed = settings.override(settings.defaults(), ["perturb.push_force=6"])
     for name, mass in (("single", 0.4), ("wheel", 2.4)):  # the modules' masses: 0.15 + 0.15 + 0.1 kg
         mjm = mjcf.build_model(morphology.load(name), t)
-        assert worlds.structure_mass(mjm) == pytest.approx(mass) == pytest.approx(float(np.sum(mjm.body_mass)))
+        assert worlds.structure_mass(mjm) == pytest.approx(mass) and np.sum(mjm.body_mass) == pytest.approx(mass)
     r = worlds.ranges(t.perturb, 0.015, 2.4)
     assert r.push_force == pytest.approx(6.0) and r._replace(push_force=6.0) == worlds.ranges(fixed.perturb, 0.015, 2.4)
     assert worlds.ranges(t.perturb, 0.015, 0.4).push_force == pytest.approx(1.0)  # one module: 1 N, not 6
