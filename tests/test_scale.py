@@ -14,13 +14,15 @@ pytestmark = pytest.mark.slow  # end to end: pytest -m "not slow" leaves these o
 
 SHARDED = """
 import json, sys
-from mtran_jax import evolve, settings
 import jax
+jitted, jit = [], jax.jit  # every jitted function the run makes, to count the generation step's programs
+jax.jit = lambda f, **kw: jitted.append((getattr(f, "__name__", ""), jit(f, **kw))) or jitted[-1][1]
+from mtran_jax import evolve, settings
 assert jax.device_count() == 4, jax.devices()
 cfg = settings.override(settings.defaults(), {"episode.seconds": 0.45, "ga.population": 8, "ga.generations": 2,
                         "ga.stop_tolerance": 0.0})
 four = evolve("two_module", sys.argv[1], cfg, backend="mjx", outputs=False)
-print(json.dumps({"four": four.history}))
+print(json.dumps({"four": four.history, "step_programs": [j._cache_size() for n, j in jitted if n == "step"]}))
 """
 
 
@@ -104,6 +106,7 @@ def test_sharded_evolution_matches_one_device_and_restores_onto_one(tmp_path):
     hosts = [json.loads(line) for line in metrics.read_text().splitlines()][:2]
     strip = lambda rows: [{k: v for k, v in x.items() if k != "seconds"} for x in rows]  # noqa: E731
     assert strip(hosts) == strip(h["four"][0])  # same 4 devices, same per-device batch: identical
+    assert h["step_programs"] == [1]  # the state is placed alike before and after a generation: one compile
     for a, b in zip(h["four"][0], one[0], strict=True):  # XLA may reorder float sums: 1e-4 relative
         for k in ("best", "mean", "length", "loss"):
             assert abs(a[k] - b[k]) <= 1e-4 * max(1.0, abs(b[k])), (k, a[k], b[k])

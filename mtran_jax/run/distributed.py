@@ -67,6 +67,14 @@ def replicated() -> NamedSharding:
     return NamedSharding(Mesh(np.array(jax.devices()), ("pop",)), P())
 
 
+def state_sharding(mesh: Mesh | None) -> NamedSharding | None:
+    """Where a run's state lives between generations: whole on every device of every process, or of
+    the backend's mesh in one process (None: one device)."""
+    if jax.process_count() > 1:
+        return replicated()
+    return None if mesh is None else NamedSharding(mesh, P())
+
+
 def replicate(tree):
     """Host values that are the same on every process, as global fully replicated arrays."""
     if jax.process_count() == 1:

@@ -139,8 +139,13 @@ def make_step(opt: optimizers.Optimizer, backend, island: tuple[int, int] = (0, 
             state, gm = after(state, pop, scored(m))
             return state, gm | {"overflow": overflow}
 
-        # several processes: the bookkeeping comes back whole on every one (XLA gathers it)
-        return jax.jit(step, out_shardings=distributed.replicated()) if jax.process_count() > 1 else jax.jit(step)
+        # several devices or processes: the state lives whole on every device, before the first generation
+        # as after each (a state on one device would compile the generation step a second time)
+        where = distributed.state_sharding(getattr(backend, "mesh", None))
+        if where is None:
+            return jax.jit(step)
+        placed = jax.jit(step, out_shardings=where)
+        return lambda state: placed(jax.device_put(state, where))
     population_j, after_j = jax.jit(population), jax.jit(lambda state, pop, m: after(state, pop, scored(m)))
 
     def step(state):
