@@ -88,7 +88,7 @@ def tiny_warp(two_module):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("warp")  # one worker builds Warp's kernels, once
+@pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
 def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp, mjx_evaluate):
     mjm, ep, pop = tiny_warp
     out = {"mjx": jax.device_get(mjx_evaluate(pop))}  # the program the rollout tests compiled
@@ -104,7 +104,7 @@ def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp, mjx_eval
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("warp")  # one worker builds Warp's kernels, once
+@pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
 def test_warp_overflow_is_detected_and_reported(tiny_warp):
     mjm, ep, pop = tiny_warp
     _, n = MjxBackend(mjm, ep, impl="warp", sizes=Sizes(1, 4)).evaluate_with_overflow(pop)
@@ -116,7 +116,7 @@ def test_warp_overflow_is_detected_and_reported(tiny_warp):
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("warp")  # one worker builds Warp's kernels, once
+@pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
 def test_warp_evolution_reports_overflow_and_resumes(tmp_path, tiny_warp):
     cfg = settings.override(
         settings.defaults(), {"episode.seconds": 0.3, "ga.population": 8, "ga.generations": 2, "physics.contacts": 1}
@@ -142,6 +142,7 @@ def test_backend_choice_and_determinism_policy():
     assert "warp" in settings.CHOICES["run.backend"]  # the CLI offers the same tuple
 
 
+@pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
 def test_mjx_record_matches_its_evaluation_and_compiles_once(two_module, mjx_backend, mjx_evaluate):
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)  # the suite's shared MJX shape

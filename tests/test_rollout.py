@@ -1,11 +1,13 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from mtran_jax.model import fitness, genome
 from mtran_jax.sim import backend
 
 
+@pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
 def test_batch_of_8_on_mjx_no_recompile_and_cpu_agrees(two_module, mjx_backend, mjx_evaluate):
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)
@@ -25,6 +27,7 @@ def test_batch_of_8_on_mjx_no_recompile_and_cpu_agrees(two_module, mjx_backend, 
         assert np.all(np.abs(a - b) <= 0.05 * np.abs(b) + (0.5 if k == "fitness" else 0.01)), (k, a, b)
 
 
+@pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
 def test_non_finite_individual_is_flagged_and_the_batch_unchanged(two_module, mjx_evaluate):
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)
@@ -40,7 +43,7 @@ def test_non_finite_individual_is_flagged_and_the_batch_unchanged(two_module, mj
     assert not bool(c.valid[3]) and float(c.fitness[3]) == fitness.WORST and bool(np.all(c.valid[keep]))
 
 
-def test_leading_runs_axis(two_module, mjx_evaluate):
+def test_leading_runs_axis(two_module):
     morph, mjm, ep, cfg = two_module
     pop = genome.population(jax.random.PRNGKey(0), 8, morph.num, cfg)
     two = jax.tree.map(lambda x: x.reshape((2, 4) + x.shape[1:]), pop)

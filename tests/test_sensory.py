@@ -118,7 +118,7 @@ def test_the_sensor_weights_evolve_as_ternary_genes_and_leave_the_papers_draws_a
 
 
 @pytest.mark.slow
-@pytest.mark.xdist_group("warp")  # one worker builds Warp's kernels, once
+@pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
 def test_all_backends_agree_on_a_short_sensory_episode():
     """cpu (MuJoCo C), mjx and warp (on the CPU) on the same sensory genomes, within the plain episode's
     tolerances (test_backends)."""

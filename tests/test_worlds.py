@@ -57,6 +57,7 @@ def test_each_perturbation_acts_on_the_cpu_backend(two_module):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
 def test_mjx_applies_the_same_worlds_as_the_cpu_backend(two_module, mjx_backend):
     """Identity worlds = unperturbed on mjx within rounding (the model fields vary over the batch, so
     XLA's batched arithmetic may round otherwise); each perturbation alone moves mjx as it moves the
