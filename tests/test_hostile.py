@@ -233,6 +233,19 @@ def test_a_batch_beyond_the_gpus_memory_is_refused_with_the_estimate(tmp_path, m
         runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
 
 
+def test_more_devices_than_the_host_has_are_refused_not_cut_to_what_there_is(tmp_path):
+    import jax
+
+    from mtran_jax.sim import backend
+
+    n = jax.local_device_count()
+    assert len(backend.local_devices(0)) == n and len(backend.local_devices(n)) == n
+    cfg = settings.override(settings.defaults(), {"run.devices": n + 1, "ga.population": 4})
+    with pytest.raises(MtranError, match=rf"setting run.devices: {n + 1} devices asked, this host has {n} "):
+        runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
+    assert not (tmp_path / "r").exists()  # refused before anything was written
+
+
 def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():
     import dataclasses
 

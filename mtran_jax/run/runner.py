@@ -78,8 +78,7 @@ def make_backend(name: str, mjm, ep, devices: int = 0, sizes=None):
                 f"a multi-process run needs --backend mjx (the {name} backend runs on one device of one host)"
             )
         return backend.make(name, mjm, ep, jax.devices(), sizes)
-    local = jax.local_devices()
-    return backend.make(name, mjm, ep, local[: devices or len(local)], sizes)
+    return backend.make(name, mjm, ep, backend.local_devices(devices) if name != "cpu" else None, sizes)
 
 
 def _releasing(fn):

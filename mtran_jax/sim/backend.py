@@ -34,6 +34,20 @@ class Backend(Protocol):
         """Free the backend's threads and buffers."""
 
 
+def local_devices(count: int = 0) -> list:
+    """The first ``count`` devices of this process (0: all); more than it has is refused, never cut
+    silently to what there is."""
+    import jax
+
+    local = jax.local_devices()
+    if count > len(local):
+        raise MtranError(
+            f"setting run.devices: {count} devices asked, this host has {len(local)} ({local[0].platform}); "
+            "0 takes all of them"
+        )
+    return local[: count or len(local)]
+
+
 def make(name: str, mjm, ep, devices=None, sizes=None) -> Backend:
     """The backend object ``name`` (cpu, mjx or warp) for a model and its episode. ``devices``: the
     devices the mjx and warp backends shard the population over (default: all local ones)."""
