@@ -101,5 +101,5 @@ DOC = {
     "run.checkpoint_every": "generations between checkpoints",
     "run.keep_checkpoints": "checkpoints kept",
     "run.runs": "no effect: kept so that runs of earlier versions load (--seeds gives the runs)",
-    "run.devices": "local devices the population is sharded over (0: all; more than the host has is refused)",
+    "run.devices": "local devices the population is sharded over (0: all; no more than there are; many processes: 0)",
 }

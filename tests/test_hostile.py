@@ -233,7 +233,7 @@ def test_a_batch_beyond_the_gpus_memory_is_refused_with_the_estimate(tmp_path, m
         runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
 
 
-def test_more_devices_than_the_host_has_are_refused_not_cut_to_what_there_is(tmp_path):
+def test_more_devices_than_the_host_has_are_refused_not_cut_to_what_there_is(tmp_path, monkeypatch):
     import jax
 
     from mtran_jax.sim import backend
@@ -244,6 +244,11 @@ def test_more_devices_than_the_host_has_are_refused_not_cut_to_what_there_is(tmp
     with pytest.raises(MtranError, match=rf"setting run.devices: {n + 1} devices asked, this host has {n} "):
         runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
     assert not (tmp_path / "r").exists()  # refused before anything was written
+    monkeypatch.setattr(jax, "process_count", lambda: 2)  # several processes use all their devices, never a part
+    with pytest.raises(MtranError, match=r"setting run.devices: 1; a multi-process run uses every process's devices"):
+        runner.make_backend("mjx", None, None, 1)
+    with pytest.raises(MtranError, match="a multi-process run needs --backend mjx"):
+        runner.make_backend("warp", None, None, 0)
 
 
 def test_typed_settings_are_frozen_namespaces_generated_from_the_defaults():

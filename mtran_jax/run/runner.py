@@ -77,6 +77,8 @@ def make_backend(name: str, mjm, ep, devices: int = 0, sizes=None):
             raise MtranError(
                 f"a multi-process run needs --backend mjx (the {name} backend runs on one device of one host)"
             )
+        if devices:
+            raise MtranError(f"setting run.devices: {devices}; a multi-process run uses every process's devices (0)")
         return backend.make(name, mjm, ep, jax.devices(), sizes)
     return backend.make(name, mjm, ep, backend.local_devices(devices) if name != "cpu" else None, sizes)
 
