@@ -244,6 +244,10 @@ def test_more_devices_than_the_host_has_are_refused_not_cut_to_what_there_is(tmp
     with pytest.raises(MtranError, match=rf"setting run.devices: {n + 1} devices asked, this host has {n} "):
         runner.evolve("two_module", tmp_path / "r", cfg, backend="mjx")
     assert not (tmp_path / "r").exists()  # refused before anything was written
+    from mtran_jax.cli import bench
+
+    with pytest.raises(MtranError, match=rf"--devices: {n + 1} devices asked, this host has {n} "):
+        bench.time_mjx(None, None, None, 1, n + 1)  # a benchmark row records this as its error
     monkeypatch.setattr(jax, "process_count", lambda: 2)  # several processes use all their devices, never a part
     with pytest.raises(MtranError, match=r"setting run.devices: 1; a multi-process run uses every process's devices"):
         runner.make_backend("mjx", None, None, 1)

@@ -95,7 +95,7 @@ def time_mjx(mjm, ep, pop, repeats: int, devices: int = 0, impl: str = "mjx", cf
     """An mjx-family backend (``impl``: mjx or warp): compile (lower + compile, the start state and Warp's
     kernel loads included) apart from the best of ``repeats`` steady runs."""
     sizes = runner.pool_sizes(impl, mjm, cfg) if cfg else None
-    ev = backend.make(impl, mjm, ep, backend.local_devices(devices), sizes)
+    ev = backend.make(impl, mjm, ep, backend.local_devices(devices, "--devices"), sizes)
     t0 = time.perf_counter()
     compiled = ev.evaluate_with_overflow.lower(pop).compile()
     compiled(pop)  # warp loads its kernels on first use: part of the start-up, not the steady state

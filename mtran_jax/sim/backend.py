@@ -34,16 +34,15 @@ class Backend(Protocol):
         """Free the backend's threads and buffers."""
 
 
-def local_devices(count: int = 0) -> list:
-    """The first ``count`` devices of this process (0: all); more than it has is refused, never cut
-    silently to what there is."""
+def local_devices(count: int = 0, asked_by: str = "setting run.devices") -> list:
+    """The first ``count`` devices of this process (0: all); more than it has is refused (the error
+    names ``asked_by``), never cut silently to what there is."""
     import jax
 
     local = jax.local_devices()
     if count > len(local):
         raise MtranError(
-            f"setting run.devices: {count} devices asked, this host has {len(local)} ({local[0].platform}); "
-            "0 takes all of them"
+            f"{asked_by}: {count} devices asked, this host has {len(local)} ({local[0].platform}); 0 takes all of them"
         )
     return local[: count or len(local)]
 
