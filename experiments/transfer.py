@@ -10,7 +10,8 @@ over the fresh worlds and their ratio to the unperturbed fitness on the same bac
 backend the gait evolved on ("keeps_own"), speed median and spread, the chaos spread on the cpu backend
 (``robustness.chaos`` copies, initial states scaled by 1 +- ``robustness.chaos_scale``); per run the cost of
 a generation.
-``--best`` adds shipped gaits (K as evolved: 1; ``--best-backend`` names where they evolved).
+``--best`` adds shipped gaits (K as evolved: their file's ``fitness.replicas``, else 1; ``--best-backend`` names
+where they evolved).
 
   python experiments/transfer.py --out runs/transfer --configs four_legged wheel thread --replicas 1 8
   python experiments/transfer.py --out runs/transfer --population 20 --generations 5 --seconds 3   # reduced
@@ -354,7 +355,8 @@ def main(argv=None) -> dict:
         )
         g1 = jax.tree.map(lambda x: np.asarray(x[0]), g)
         judged = with_own(judge(morph, cfg, g1), args.best_backend)
-        row = {"gait": str(path), "replicas": 1, "sensory": cfg["sensory"]["inputs"], "evolved_on": args.best_backend}
+        k = (saved.get("settings") or {}).get("fitness", {}).get("replicas", 1)  # as evolved: its own settings
+        row = {"gait": str(path), "replicas": k, "sensory": cfg["sensory"]["inputs"], "evolved_on": args.best_backend}
         rows.append(row | {"chaos": judge.chaos(morph, cfg, g1, 0), "judged": judged})
         doc = save()
     for config in args.configs if args.generations > 0 else []:

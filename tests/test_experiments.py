@@ -396,8 +396,12 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
     from mtran_jax import errors
 
     args += ["--set", "sensory.attitude_gain=2"]
-    doc = transfer.main([*args, "--best", str(GAITS / "thread.json"), "--sensory", "none", "attitude"])
+    shipped = json.loads((GAITS / "thread.json").read_text())
+    shipped["settings"]["fitness"]["replicas"] = 3  # a gait evolved over 3 worlds is labelled K = 3, as evolved
+    (tmp_path / "k3.json").write_text(json.dumps(shipped))
+    doc = transfer.main([*args, "--best", str(tmp_path / "k3.json"), "--sensory", "none", "attitude"])
     rows = doc["rows"]
+    assert rows[0]["replicas"] == 3
     cells = [(r["gait"].split()[0], r["replicas"], r["sensory"]) for r in rows[1:]]
     assert cells == [("two_module", k, s) for s in ("none", "attitude") for k in (1, 2)]
     assert len(rows[3]["genome"]["sensor"][0]) == 3 and "sensor" not in rows[1]["genome"]
