@@ -413,6 +413,15 @@ def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_a
         assert rec == res.best[r]["robustness"] and rec["worlds"] == 4 and rec["chaos"]["draws"] == 2
         assert rec["nominal"] == pytest.approx(res.best[r]["fitness"], rel=1e-6)  # the best, re-evaluated (cpu)
         assert any(line.startswith(f"seed {seed}: robustness: median over 4 fresh worlds") for line in logs)
+        assert rec["push"] == {"force": 10.0, "accel": 12.5, "mass": 0.8}  # the fixed 10 N on two 0.4 kg modules
+    assert sum("failed, a push of 10 N = 12.5 m/s^2 on 0.8 kg)" in line for line in logs) == 2
+    from mtran_jax import settings
+    from mtran_jax.analysis import robustness
+
+    by_mass = settings.override(cfg, {"perturb.push_force": 0, "perturb.push_accel": 2.8})
+    assert robustness.push_of(by_mass, 0.8) == {"force": 2.24, "accel": 2.8, "mass": 0.8}
+    assert robustness.line(dict(res.best[0]["robustness"], push=robustness.push_of(settings.override(
+        cfg, {"perturb.push_force": 0}), 0.8))).count(", no push)") == 1  # fmt: skip
     rows = compare.compare([tmp_path / "r"], tmp_path / "c")["runs"]
     assert [x["robust_median"] for x in rows] == [b["robustness"]["median"] for b in res.best]
     off = runner.evolve("two_module", tmp_path / "o", tiny(**{"ga.generations": 1, "robustness.worlds": 0,

@@ -48,8 +48,11 @@ def batch(
     return jax.vmap(one)(genomes, jnp.asarray(seeds, jnp.int32))
 
 
-def record(fitness: np.ndarray, m: int, c: int, scale: float, backend: str, seconds: float) -> dict:
-    """One gait's record from its 1 + M + C fitness values (a failed episode counts as eq. 7's worst)."""
+def record(
+    fitness: np.ndarray, m: int, c: int, scale: float, backend: str, seconds: float, push: dict | None = None
+) -> dict:
+    """One gait's record from its 1 + M + C fitness values (a failed episode counts as eq. 7's worst);
+    ``push``: the shove its worlds gave the structure (``push_of``)."""
     f = np.asarray(fitness, np.float64)
     nominal, w, chaos = float(f[0]), f[1 : 1 + m], f[1 + m :]
     doc = {"backend": backend, "nominal": nominal, "worlds": m, "seconds": seconds}
@@ -57,6 +60,7 @@ def record(fitness: np.ndarray, m: int, c: int, scale: float, backend: str, seco
         median = float(np.median(w))
         doc |= {"median": median, "q10": float(np.quantile(w, 0.1)), "q90": float(np.quantile(w, 0.9))}
         doc |= {"share": median / nominal if nominal > 0 else None, "failed": int(np.sum(w <= WORST))}
+        doc |= {"push": push} if push else {}
     if c:
         spread = float(chaos.max() - chaos.min()) if c > 1 else 0.0
         doc["chaos"] = {"draws": c, "scale": scale, "min": float(chaos.min()), "max": float(chaos.max())}
@@ -71,10 +75,19 @@ def judge(backend, genomes: Genome, seeds: list[int], cfg: Typed, mjm, ep) -> li
     if t.worlds == 0 and t.chaos == 0:
         return None
     t0 = time.time()
-    g, w = batch(genomes, seeds, cfg, mjm.nbody, ep.n_ctrl, worlds.structure_mass(mjm))
+    mass = worlds.structure_mass(mjm)
+    g, w = batch(genomes, seeds, cfg, mjm.nbody, ep.n_ctrl, mass)
     fit = np.asarray(jax.tree.map(np.asarray, backend.evaluate(g, w)).fitness)
     seconds = round(time.time() - t0, 2)
-    return [record(f, t.worlds, t.chaos, t.chaos_scale, backend.name, seconds) for f in fit]
+    push = push_of(cfg, mass)
+    return [record(f, t.worlds, t.chaos, t.chaos_scale, backend.name, seconds, push) for f in fit]
+
+
+def push_of(cfg: Typed, mass: float) -> dict:
+    """The push of the worlds as this structure meets it: its force (N), that force over the structure's
+    mass (m/s^2: a fixed force outweighs the gait of a light structure) and the mass (kg)."""
+    force = worlds.ranges(cfg.perturb, cfg.episode.control_dt, mass).push_force
+    return {"force": round(float(force), 4), "accel": round(float(force) / mass, 3), "mass": round(mass, 4)}
 
 
 def line(rec: dict) -> str:
@@ -84,8 +97,16 @@ def line(rec: dict) -> str:
         share = "n/a" if rec["share"] is None else f"{100 * rec['share']:.0f}%"
         parts.append(
             f"median over {rec['worlds']} fresh worlds {rec['median']:.4g} ({share} of nominal {rec['nominal']:.4g}; "
-            f"q10 {rec['q10']:.4g}, {rec['failed']} failed)"
+            f"q10 {rec['q10']:.4g}, {rec['failed']} failed{_push_words(rec.get('push'))})"
         )
     if "chaos" in rec and rec["chaos"]["spread"] is not None:
         parts.append(f"chaos spread {100 * rec['chaos']['spread']:.2g}% over {rec['chaos']['draws']} draws")
     return "; ".join(parts) + f" ({rec['backend']}, {rec['seconds']:g} s)"
+
+
+def _push_words(push: dict | None) -> str:
+    if not push:  # a record without its push (an older one)
+        return ""
+    if not push["force"]:
+        return ", no push"
+    return f", a push of {push['force']:.3g} N = {push['accel']:.3g} m/s^2 on {push['mass']:.3g} kg"
