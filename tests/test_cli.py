@@ -394,6 +394,14 @@ def test_compare_puts_a_seeds_batch_in_one_plot_and_table(tmp_path):
     assert (tmp_path / "c" / "compare.png").stat().st_size > 0 and "| run |" in (
         tmp_path / "c" / "compare.md"
     ).read_text()
+    assert [(r["structure"], r["backend"]) for r in doc["runs"]] == [("two_module", "cpu")] * 3
+    other = ["evolve", "single", "--backend", "cpu", "--population", "4", "--generations", "1", "--seconds", "0.15"]
+    assert cli.main([*other, "--out", str(tmp_path / "one"), "--quiet", "--no-video"]) == 0
+    assert cli.main(["compare", str(run), str(tmp_path / "one"), "--out", str(tmp_path / "mixed")]) == 0
+    mixed = json.loads((tmp_path / "mixed" / "compare.json").read_text())
+    assert {k: v["runs"] for k, v in mixed["best_fitness_by_structure"].items()} == {"single": 1, "two_module": 3}
+    text = (tmp_path / "mixed" / "compare.md").read_text()  # each structure's runs apart: eq. 7's scale is its own
+    assert "| single | cpu |" in text and "over 3 runs of two_module" in text and "runs of 2 structures" in text
     rc, _, err = mtran("compare", str(tmp_path / "nothing"), "--out", str(tmp_path / "d"))
     assert rc == 2 and "not a run folder" in err and len(err.strip().splitlines()) == 1
 

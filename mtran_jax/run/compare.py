@@ -37,9 +37,22 @@ def history(run: Path) -> list[dict]:
     return rows
 
 
+def about(run: Path) -> dict:
+    """The run's structure and backend, from its config.json (a ``--seeds`` run's is its batch folder's);
+    None where there is none (a folder of metrics alone)."""
+    for f in (run / "config.json", run.parent / "config.json"):
+        if f.exists():
+            c = read_json(f)
+            conf = c.get("configuration") if isinstance(c, dict) else None
+            name = conf.get("name") if isinstance(conf, dict) else conf
+            return {"structure": name if isinstance(name, str) else None, "backend": c.get("backend")}
+    return {"structure": None, "backend": None}
+
+
 def summary(run: Path, rows: list[dict]) -> dict:
     best = max(rows, key=lambda r: r["best"])
-    doc = {"run": str(run), "generations": len(rows), "best_fitness": best["best"], "at_generation": best["generation"]}
+    doc = {"run": str(run), **about(run), "generations": len(rows)}
+    doc |= {"best_fitness": best["best"], "at_generation": best["generation"]}
     doc |= {"speed_cm_s": 100 * best["speed"], "frequency_hz": best["frequency"], "final_mean": rows[-1]["mean"]}
     if (run / "best.json").exists():
         b = read_json(run / "best.json")
@@ -47,6 +60,10 @@ def summary(run: Path, rows: list[dict]) -> dict:
         rec = b.get("robustness") or {}  # runs of earlier versions have none
         doc |= {"robust_median": rec.get("median"), "robust_share": rec.get("share")}
     return doc
+
+
+COLUMNS = ("run", "structure", "backend", "generations", "best fitness", "fresh worlds: median (share)", "at", "cm/s")
+COLUMNS += ("Hz", "final mean")
 
 
 def compare(folders: list[str | Path], out: str | Path) -> dict:
@@ -60,27 +77,38 @@ def compare(folders: list[str | Path], out: str | Path) -> dict:
         b = np.maximum.accumulate([r["best"] for r in h])
         best[i, : len(b)], best[i, len(b) :] = b, b[-1]
     fit = np.array([r["best_fitness"] for r in rows])
+    structures = sorted({str(r["structure"]) for r in rows})
+    by = {k: _spread([r["best_fitness"] for r in rows if str(r["structure"]) == k]) for k in structures}
     doc = {
         "runs": rows,
-        "best_fitness": {"median": float(np.median(fit)), "min": float(fit.min()), "max": float(fit.max())},
+        "best_fitness": _spread(fit),
+        "best_fitness_by_structure": by,  # eq. 7's scale is each structure's own: compare within one
         "median_best_per_generation": np.median(best, axis=0).tolist(),
     }
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "compare.json").write_text(json_text(doc, indent=1))
-    lines = ["| run | generations | best fitness | fresh worlds: median (share) | at | cm/s | Hz | final mean |"]
-    lines += ["|---|---|---|---|---|---|---|---|"]
+    lines = ["| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
     lines += [
-        f"| {r['run']} | {r['generations']} | {r['best_fitness']:.1f} | {_robust(r)} | {r['at_generation']} | "
-        f"{r['speed_cm_s']:.1f} | {r['frequency_hz']:.2f} | {r['final_mean']:.1f} |"
+        f"| {r['run']} | {r['structure'] or '-'} | {r['backend'] or '-'} | {r['generations']} | "
+        f"{r['best_fitness']:.1f} | {_robust(r)} | {r['at_generation']} | {r['speed_cm_s']:.1f} | "
+        f"{r['frequency_hz']:.2f} | {r['final_mean']:.1f} |"
         for r in rows
     ]
-    lines.append(
-        f"\nBest fitness over {len(rows)} runs: median {np.median(fit):.1f}, range {fit.min():.1f} - {fit.max():.1f}"
-    )
+    lines.append("")
+    for k, v in by.items() if len(by) > 1 else [("", doc["best_fitness"])]:
+        runs_of = f"{v['runs']} run{'s' * (v['runs'] != 1)}" + (f" of {k}" if k else "")
+        lines.append(f"Best fitness over {runs_of}: median {v['median']:.1f}, range {v['min']:.1f} - {v['max']:.1f}")
+    if len(by) > 1:
+        lines.append(f"(runs of {len(by)} structures: the plot's median mixes them)")
     (out / "compare.md").write_text("\n".join(lines) + "\n")
-    _plot(out / "compare.png", best)
+    _plot(out / "compare.png", best, f"{len(rows)} runs" + (f" of {len(by)} structures" if len(by) > 1 else ""))
     return doc
+
+
+def _spread(fit) -> dict:
+    f = np.asarray(fit, float)
+    return {"runs": int(f.size), "median": float(np.median(f)), "min": float(f.min()), "max": float(f.max())}
 
 
 def _robust(row: dict) -> str:
@@ -90,7 +118,7 @@ def _robust(row: dict) -> str:
     return f"{row['robust_median']:.1f} ({'-' if share is None else f'{100 * share:.0f}%'})"
 
 
-def _plot(path: Path, best: np.ndarray) -> None:
+def _plot(path: Path, best: np.ndarray, title: str) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -103,7 +131,7 @@ def _plot(path: Path, best: np.ndarray) -> None:
     ax.plot(g, np.median(best, axis=0), lw=1.5, label="median")
     ax.set_xlabel("generation")
     ax.set_ylabel("best fitness so far (eq. 7)")
-    ax.set_title(f"{len(best)} runs")
+    ax.set_title(title)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
