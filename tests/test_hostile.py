@@ -165,6 +165,25 @@ def test_a_structure_too_deep_for_the_xml_parser_is_refused_with_its_limit_and_a
     assert mjcf.build_model(chain, cfg).nbody == 601  # the same structure hung from its centre builds
 
 
+def test_a_deep_body_tree_on_mjx_is_said_to_compile_for_minutes_with_the_shallower_root(tmp_path):
+    from mtran_jax.robot import tree
+
+    mods = [{"name": f"m{i}", "active": [2 * i, 0, 0], "passive": [2 * i + 1, 0, 0], "axis": "y"} for i in range(12)]
+    chain = {"name": "chain", "modules": mods}
+    note = tree.mjx_depth_note(morphology.parse(chain), "first")
+    assert "36 bodies deep: mjx compiles every level" in note and "physics.root=centre: 19 deep" in note
+    assert tree.mjx_depth_note(morphology.parse(chain), "centre") is None  # hung from its centre: 19 deep
+    assert [tree.mjx_depth_note(morphology.load(n), "first") for n in morphology.preset_names()] == [None] * 8
+    logs = []  # the run says it before it builds anything (stopped there by a time limit no start meets)
+    with pytest.raises(MtranError, match="reached before the first generation"):
+        runner.evolve(chain, tmp_path / "r", backend="mjx", time_limit=1e-3, log=logs.append)
+    assert sum("mtran evolve: note: chain's body tree is 36 bodies deep" in line for line in logs) == 1
+    logs.clear()
+    with pytest.raises(MtranError, match="reached before the first generation"):
+        runner.evolve(chain, tmp_path / "c", backend="cpu", time_limit=1e-3, log=logs.append, force=True)
+    assert not any("bodies deep" in line for line in logs)  # MuJoCo C runs the levels: nothing to say
+
+
 def test_validate_judges_a_structure_under_the_settings_given(tmp_path, capsys):
     from mtran_jax import cli
 

@@ -124,6 +124,24 @@ def centre(children: dict[int, list], num: int) -> int:
     return min(range(num), key=lambda n: (max(du[n], dv[n]), n))
 
 
+MJX_DEEP = 20  # bodies from the root beyond which MJX's first compile is said to take long (the presets: 3-15)
+
+
+def mjx_depth_note(morph: Morphology, how: str) -> str | None:
+    """A line for a run on MJX's jax impl of a deep body tree: it traces every level of the tree, so its
+    compile grows with the depth (MuJoCo C and Warp run the levels, they do not compile them)."""
+    children = adjacency(spanning_tree(morph)[0])
+    depth = height(children, tree_root(morph, how))
+    if depth <= MJX_DEEP:
+        return None
+    centre = height(children, tree_root(morph, "centre"))
+    hint = f"; --set physics.root=centre: {centre} deep" if centre < depth else ""
+    return (
+        f"note: {morph.name}'s body tree is {depth} bodies deep: mjx compiles every level, so each of its compiles "
+        f"takes minutes (warp and cpu do not{hint})"
+    )
+
+
 def check_depth(morph: Morphology, root: int, how: str) -> None:
     """Refuse a body tree deeper than MuJoCo's XML parser nests (with the depth the centre root gives)."""
     depth = height(adjacency(spanning_tree(morph)[0]), root)

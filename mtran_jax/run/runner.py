@@ -24,7 +24,7 @@ from .. import settings as S
 from ..errors import MtranError, WriteError
 from ..model import episode
 from ..optim import es, optimizers
-from ..robot import mjcf, morphology
+from ..robot import mjcf, morphology, tree
 from ..sim import backend, memory, worlds
 from . import callbacks, checkpoint, distributed
 from . import folder as runfolder
@@ -218,6 +218,8 @@ def run(spec: RunSpec, log, signals: callbacks.Signals, held: list) -> Result:
     morph = morphology.parse(setup.config_data, _source(setup.config_data, spec.config))
     log(f"mtran evolve: {morph.name}, backend {setup.backend} ({_where(setup.backend)}), {_optimizer_text(setup)}, "
         f"output {setup.out}")  # fmt: skip
+    if setup.backend == "mjx" and (note := tree.mjx_depth_note(morph, setup.t.physics.root)):
+        log(f"mtran evolve: {note}")
     signals.check()
     sim, opt, step = _build(setup, morph)
     loop = _first_loop(opt, setup.seeds, morph.num)
