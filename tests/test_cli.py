@@ -402,6 +402,9 @@ def test_compare_puts_a_seeds_batch_in_one_plot_and_table(tmp_path):
     assert {k: v["runs"] for k, v in mixed["best_fitness_by_structure"].items()} == {"single": 1, "two_module": 3}
     text = (tmp_path / "mixed" / "compare.md").read_text()  # each structure's runs apart: eq. 7's scale is its own
     assert "| single | cpu |" in text and "over 3 runs of two_module" in text and "runs of 2 structures" in text
+    (tmp_path / "one" / "config.json").write_text("[1, 2]")  # JSON, but not a run's: its columns stay empty
+    assert cli.main(["compare", str(tmp_path / "one"), str(run), "--out", str(tmp_path / "odd")]) == 0
+    assert "| - | - |" in (tmp_path / "odd" / "compare.md").read_text()
     rc, _, err = mtran("compare", str(tmp_path / "nothing"), "--out", str(tmp_path / "d"))
     assert rc == 2 and "not a run folder" in err and len(err.strip().splitlines()) == 1
 

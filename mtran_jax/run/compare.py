@@ -43,9 +43,14 @@ def about(run: Path) -> dict:
     for f in (run / "config.json", run.parent / "config.json"):
         if f.exists():
             c = read_json(f)
-            conf = c.get("configuration") if isinstance(c, dict) else None
+            c = c if isinstance(c, dict) else {}
+            conf = c.get("configuration")
             name = conf.get("name") if isinstance(conf, dict) else conf
-            return {"structure": name if isinstance(name, str) else None, "backend": c.get("backend")}
+            backend = c.get("backend")
+            return {
+                "structure": name if isinstance(name, str) else None,
+                "backend": backend if isinstance(backend, str) else None,
+            }
     return {"structure": None, "backend": None}
 
 
@@ -77,8 +82,8 @@ def compare(folders: list[str | Path], out: str | Path) -> dict:
         b = np.maximum.accumulate([r["best"] for r in h])
         best[i, : len(b)], best[i, len(b) :] = b, b[-1]
     fit = np.array([r["best_fitness"] for r in rows])
-    structures = sorted({str(r["structure"]) for r in rows})
-    by = {k: _spread([r["best_fitness"] for r in rows if str(r["structure"]) == k]) for k in structures}
+    structures = sorted({r["structure"] or "-" for r in rows})  # "-": a run that names none
+    by = {k: _spread([r["best_fitness"] for r in rows if (r["structure"] or "-") == k]) for k in structures}
     doc = {
         "runs": rows,
         "best_fitness": _spread(fit),
@@ -97,7 +102,8 @@ def compare(folders: list[str | Path], out: str | Path) -> dict:
     ]
     lines.append("")
     for k, v in by.items() if len(by) > 1 else [("", doc["best_fitness"])]:
-        runs_of = f"{v['runs']} run{'s' * (v['runs'] != 1)}" + (f" of {k}" if k else "")
+        of = "" if not k else " of an unrecorded structure" if k == "-" else f" of {k}"
+        runs_of = f"{v['runs']} run{'s' * (v['runs'] != 1)}{of}"
         lines.append(f"Best fitness over {runs_of}: median {v['median']:.1f}, range {v['min']:.1f} - {v['max']:.1f}")
     if len(by) > 1:
         lines.append(f"(runs of {len(by)} structures: the plot's median mixes them)")
