@@ -420,8 +420,8 @@ def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_a
 
     by_mass = settings.override(cfg, {"perturb.push_force": 0, "perturb.push_accel": 2.8})
     assert robustness.push_of(by_mass, 0.8) == {"force": 2.24, "accel": 2.8, "mass": 0.8}
-    assert robustness.line(dict(res.best[0]["robustness"], push=robustness.push_of(settings.override(
-        cfg, {"perturb.push_force": 0}), 0.8))).count(", no push)") == 1  # fmt: skip
+    no_push = robustness.push_of(settings.override(cfg, {"perturb.push_force": 0}), 0.8)
+    assert no_push["force"] == 0 and ", no push)" in robustness.line(dict(res.best[0]["robustness"], push=no_push))
     rows = compare.compare([tmp_path / "r"], tmp_path / "c")["runs"]
     assert [x["robust_median"] for x in rows] == [b["robustness"]["median"] for b in res.best]
     off = runner.evolve("two_module", tmp_path / "o", tiny(**{"ga.generations": 1, "robustness.worlds": 0,

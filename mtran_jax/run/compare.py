@@ -10,7 +10,7 @@ import numpy as np
 
 from ..errors import MtranError
 from ..jsonfile import json_text, read_json
-from .folder import read_history
+from .folder import is_run, read_history
 
 
 def runs(folders: list[str | Path]) -> list[Path]:
@@ -38,19 +38,14 @@ def history(run: Path) -> list[dict]:
 
 
 def about(run: Path) -> dict:
-    """The run's structure and backend, from its config.json (a ``--seeds`` run's is its batch folder's);
-    None where there is none (a folder of metrics alone)."""
-    for f in (run / "config.json", run.parent / "config.json"):
-        if f.exists():
-            c = read_json(f)
-            c = c if isinstance(c, dict) else {}
-            conf = c.get("configuration")
+    """The run's structure and backend, from the config.json a run wrote (a ``--seeds`` run's is its
+    batch folder's); None where there is none."""
+    for folder in (run, run.parent) if run.name.startswith("seed_") else (run,):
+        if is_run(folder):
+            c = read_json(folder / "config.json")
+            conf = c["configuration"]
             name = conf.get("name") if isinstance(conf, dict) else conf
-            backend = c.get("backend")
-            return {
-                "structure": name if isinstance(name, str) else None,
-                "backend": backend if isinstance(backend, str) else None,
-            }
+            return {"structure": name if isinstance(name, str) else None, "backend": str(c["backend"])}
     return {"structure": None, "backend": None}
 
 
