@@ -189,10 +189,12 @@ def table(rows: list[dict], names: list[str]) -> str:
 def cells(rows: list[dict], entries: dict | None = None) -> dict[str, dict[str, list[dict]]]:
     """Configuration -> cell label -> its gaits: the rows by (K, inputs), and each follow-up entry of a
     study JSON (a dict with ``command`` and ``rows``) as a cell of its own, labelled by its command's
-    ``--stat`` and ``--set`` flags."""
+    ``--stat`` and ``--set`` flags, or by its ``label`` where the flags would not say how its gaits
+    were evolved (gaits judged with ``--best`` under their own settings)."""
     out: dict[str, dict[str, list[dict]]] = {}
-    groups = [("", rows)] + [(_flags(e["command"]), e["rows"]) for e in (entries or {}).values()
-                            if isinstance(e, dict) and {"command", "rows"} <= set(e)]  # fmt: skip
+    groups = [("", rows)] + [(f"\n{e['label']}" if e.get("label") else _flags(e["command"]), e["rows"])
+                             for e in (entries or {}).values()
+                             if isinstance(e, dict) and {"command", "rows"} <= set(e)]  # fmt: skip
     for flags, group in groups:
         for r in group:
             label = f"K={r['replicas']}\n{r.get('sensory', 'none')}{flags}"

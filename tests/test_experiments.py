@@ -419,8 +419,10 @@ def test_transfer_judges_evolved_and_shipped_gaits_in_fresh_worlds(tmp_path):
     # a study JSON's follow-up entry is a cell of its own, named by its flags; --replot redraws its plot
     flags = "python experiments/transfer.py --stat q25 --set sensory.attitude_gain=1"
     study = doc | {"follow_up": {"command": flags, "rows": rows[1:3]}}
+    study["labelled"] = {"command": flags, "label": "a preset", "rows": rows[1:2]}  # its label, not its flags
     labels = ["K=1\nnone", "K=2\nnone", "K=1\nattitude", "K=2\nattitude", "K=1\nnone\nq25\ngain=1"]
-    assert list(transfer.cells(study["rows"], study)["two_module"]) == [*labels, "K=2\nnone\nq25\ngain=1"]
+    more = ["K=2\nnone\nq25\ngain=1", "K=1\nnone\na preset"]
+    assert list(transfer.cells(study["rows"], study)["two_module"]) == [*labels, *more]
     (tmp_path / "study.json").write_text(json.dumps(study))
     transfer.main(["--replot", str(tmp_path / "study.json")])
     assert (tmp_path / "study.png").stat().st_size > 10_000

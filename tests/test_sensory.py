@@ -210,6 +210,7 @@ def test_every_shipped_best_gait_has_its_robustness_record_and_the_robust_wheels
     wheels = {
         "wheel_robust_best": (8, "none"),
         "wheel_sensory_paper_best": (8, "attitude"),
+        "wheel_robust_preset_best": (8, "attitude"),
         "wheel_sensory_best": (1, "attitude"),
     }
     paths = [str(ROOT / f"mtran_jax/gaits/{name}.json") for name in wheels]

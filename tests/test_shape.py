@@ -33,7 +33,7 @@ def test_the_tree_holds_tools_tests_fixtures_and_docs_only():
     except (OSError, subprocess.CalledProcessError):
         return  # not a git checkout (an unpacked source archive): nothing to count
     files = files.split()
-    assert len(files) <= 193, len(files)  # the package's seven parts and their faces included
+    assert len(files) <= 194, len(files)  # the package's seven parts and their faces included
     kinds = ("mtran_jax/", "tests/", "benchmarks/", "experiments/", "docs/", ".ci/")
     top = {"README.md", "pyproject.toml", ".gitignore"}
     assert [f for f in files if not f.startswith(kinds) and f not in top] == []
