@@ -220,6 +220,8 @@ def test_a_robustness_record_is_the_same_for_the_same_gait_and_draws_worlds_no_r
         assert rec["nominal"] == float(plain.fitness[r]) and rec["worlds"] == 16 and rec["chaos"]["draws"] == 4
         assert rec["q10"] <= rec["median"] <= rec["q90"]
         assert rec["share"] == (rec["median"] / rec["nominal"] if rec["nominal"] > 0 else None)
+        iv = rec["median_interval"]  # 16 worlds: the 4th lowest to the 4th highest
+        assert iv["low"] <= rec["median"] <= iv["high"] and iv["coverage"] == 0.9787
     _, w = robustness.batch(pop, [3, 4], cfg, mjm.nbody, ep.n_ctrl, worlds.structure_mass(mjm))
     assert w.friction.shape == (2, 1 + 16 + 4) and float(w.friction[0, 0]) == 1.0 and float(w.friction[0, -1]) == 1.0
     r = worlds.ranges(cfg.perturb, ep.control_dt, worlds.structure_mass(mjm))
@@ -227,6 +229,23 @@ def test_a_robustness_record_is_the_same_for_the_same_gait_and_draws_worlds_no_r
         ran = worlds.for_generation(jax.random.PRNGKey(seed), r, 16, ep.num, mjm.nbody, ep.n_ctrl)
         probe = np.asarray(w.friction[seed - 3, 1:17])
         assert not np.isin(probe, np.asarray(ran.friction)).any()
+
+
+def test_the_median_interval_takes_the_order_statistics_that_cover_the_median_95_percent_of_draws():
+    from mtran_jax.analysis import robustness
+
+    rng = np.random.default_rng(0)
+    w = rng.permutation(np.arange(16.0))
+    assert robustness.median_interval(w) == {"low": 3.0, "high": 12.0, "coverage": 0.9787}
+    assert robustness.median_interval(np.arange(5.0)) is None  # 5 worlds: even min-max covers only 94%
+    assert robustness.median_interval(np.arange(6.0))["coverage"] == 0.9688
+    # drawn 4,000 times, 16 worlds of a skewed distribution: the interval holds its median at least 95% of draws
+    draws = rng.exponential(size=(4000, 16))
+    ivs = [robustness.median_interval(d) for d in draws]
+    held = np.mean([iv["low"] <= np.log(2) <= iv["high"] for iv in ivs])
+    assert 0.965 <= held <= 0.99, held
+    rec = robustness.record(np.r_[20.0, np.arange(16.0)], 16, 0, 1e-6, "cpu", 0.1)
+    assert "(38% of nominal 20, 98% interval 15-60%; q10" in robustness.line(rec)
 
 
 def test_the_chaos_probe_moves_only_the_initial_states_within_its_scale(two_module):

@@ -12,6 +12,7 @@ a change of a few float32 steps of the CPG state at any magnitude (float32 resol
 
 from __future__ import annotations
 
+import math
 import time
 
 import jax
@@ -60,12 +61,27 @@ def record(
         median = float(np.median(w))
         doc |= {"median": median, "q10": float(np.quantile(w, 0.1)), "q90": float(np.quantile(w, 0.9))}
         doc |= {"share": median / nominal if nominal > 0 else None, "failed": int(np.sum(w <= WORST))}
+        doc |= {"median_interval": median_interval(w)}
         doc |= {"push": push} if push else {}
     if c:
         spread = float(chaos.max() - chaos.min()) if c > 1 else 0.0
         doc["chaos"] = {"draws": c, "scale": scale, "min": float(chaos.min()), "max": float(chaos.max())}
         doc["chaos"]["spread"] = spread / abs(nominal) if nominal else None
     return doc
+
+
+def median_interval(w: np.ndarray, level: float = 0.95) -> dict | None:
+    """Where the median over all worlds of these ranges lies, from M of them: the k-th lowest and k-th
+    highest of the M (sorted), k the largest with P(Binomial(M, 1/2) < k) <= (1 - level) / 2, a
+    distribution-free interval covering it at least ``level`` of the time (``coverage``: exactly how
+    often). None where M is too small for one (M < 6 at 95%)."""
+    m, tail = len(w), (1.0 - level) / 2.0
+    below = lambda k: sum(math.comb(m, i) for i in range(k)) / 2.0**m  # P(Binomial(M, 1/2) < k)  # noqa: E731
+    k = max((k for k in range(1, m // 2 + 1) if below(k) <= tail), default=None)
+    if k is None:
+        return None
+    x = np.sort(np.asarray(w, np.float64))
+    return {"low": float(x[k - 1]), "high": float(x[m - k]), "coverage": round(1.0 - 2.0 * below(k), 4)}
 
 
 def judge(backend, genomes: Genome, seeds: list[int], cfg: Typed, mjm, ep) -> list[dict] | None:
@@ -96,12 +112,20 @@ def line(rec: dict) -> str:
     if rec.get("worlds"):
         share = "n/a" if rec["share"] is None else f"{100 * rec['share']:.0f}%"
         parts.append(
-            f"median over {rec['worlds']} fresh worlds {rec['median']:.4g} ({share} of nominal {rec['nominal']:.4g}; "
-            f"q10 {rec['q10']:.4g}, {rec['failed']} failed{_push_words(rec.get('push'))})"
+            f"median over {rec['worlds']} fresh worlds {rec['median']:.4g} ({share} of nominal {rec['nominal']:.4g}"
+            f"{_interval_words(rec)}; q10 {rec['q10']:.4g}, {rec['failed']} failed{_push_words(rec.get('push'))})"
         )
     if "chaos" in rec and rec["chaos"]["spread"] is not None:
         parts.append(f"chaos spread {100 * rec['chaos']['spread']:.2g}% over {rec['chaos']['draws']} draws")
     return "; ".join(parts) + f" ({rec['backend']}, {rec['seconds']:g} s)"
+
+
+def _interval_words(rec: dict) -> str:
+    """The median's interval as shares of nominal: how far another draw of as many worlds could move it."""
+    iv, nominal = rec.get("median_interval"), rec["nominal"]
+    if not iv or nominal <= 0:  # an older record, too few worlds, or no share to give
+        return ""
+    return f", {100 * iv['coverage']:.0f}% interval {100 * iv['low'] / nominal:.0f}-{100 * iv['high'] / nominal:.0f}%"
 
 
 def _push_words(push: dict | None) -> str:
