@@ -405,14 +405,15 @@ def test_evosax_names_islands_and_a_missing_extra_are_one_line(tmp_path, monkeyp
 def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_and_compare(tmp_path):
     from mtran_jax.run import compare, runner
 
-    cfg = tiny(**{"ga.generations": 2, "robustness.worlds": 4, "robustness.chaos": 2})
+    cfg = tiny(**{"ga.generations": 2, "robustness.worlds": 6, "robustness.chaos": 2})
     logs = []
     res = runner.evolve("two_module", tmp_path / "r", cfg, seeds=[0, 1], backend="cpu", video=False, log=logs.append)
     for r, seed in enumerate([0, 1]):
         rec = json.loads((tmp_path / "r" / f"seed_{seed}" / "best.json").read_text())["robustness"]
-        assert rec == res.best[r]["robustness"] and rec["worlds"] == 4 and rec["chaos"]["draws"] == 2
+        assert rec == res.best[r]["robustness"] and rec["worlds"] == 6 and rec["chaos"]["draws"] == 2
         assert rec["nominal"] == pytest.approx(res.best[r]["fitness"], rel=1e-6)  # the best, re-evaluated (cpu)
-        assert any(line.startswith(f"seed {seed}: robustness: median over 4 fresh worlds") for line in logs)
+        assert any(line.startswith(f"seed {seed}: robustness: median over 6 fresh worlds") for line in logs)
+        assert rec["median_interval"]["coverage"] == 0.9688  # 6 worlds: their lowest to their highest
         assert rec["push"] == {"force": 10.0, "accel": 12.5, "mass": 0.8}  # the fixed 10 N on two 0.4 kg modules
     assert sum("failed, a push of 10 N = 12.5 m/s^2 on 0.8 kg)" in line for line in logs) == 2
     from mtran_jax import settings
@@ -424,6 +425,11 @@ def test_a_run_reports_its_best_gaits_robustness_in_best_json_the_closing_line_a
     assert no_push["force"] == 0 and ", no push)" in robustness.line(dict(res.best[0]["robustness"], push=no_push))
     rows = compare.compare([tmp_path / "r"], tmp_path / "c")["runs"]
     assert [x["robust_median"] for x in rows] == [b["robustness"]["median"] for b in res.best]
+    for x, b in zip(rows, res.best, strict=True):  # the interval as shares of nominal, in the table as well
+        iv, nominal = b["robustness"]["median_interval"], b["robustness"]["nominal"]
+        assert x["robust_share_interval"] == [iv["low"] / nominal, iv["high"] / nominal]
+        lo, hi = (f"{100 * v / nominal:.0f}" for v in (iv["low"], iv["high"]))
+        assert f"{100 * x['robust_share']:.0f}%; {lo}-{hi}%)" in (tmp_path / "c" / "compare.md").read_text()
     off = runner.evolve("two_module", tmp_path / "o", tiny(**{"ga.generations": 1, "robustness.worlds": 0,
                         "robustness.chaos": 0}), backend="cpu", video=False)  # fmt: skip
     assert "robustness" not in off.best[0]

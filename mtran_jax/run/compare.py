@@ -59,10 +59,12 @@ def summary(run: Path, rows: list[dict]) -> dict:
         doc["replay_cpu_fitness"] = (b.get("replay_cpu") or {}).get("fitness")
         rec = b.get("robustness") or {}  # runs of earlier versions have none
         doc |= {"robust_median": rec.get("median"), "robust_share": rec.get("share")}
+        doc["robust_share_interval"] = _share_interval(rec)
     return doc
 
 
-COLUMNS = ("run", "structure", "backend", "generations", "best fitness", "fresh worlds: median (share)", "at", "cm/s")
+COLUMNS = ("run", "structure", "backend", "generations", "best fitness", "fresh worlds: median (share; interval)")
+COLUMNS += ("at", "cm/s")
 COLUMNS += ("Hz", "final mean")
 
 
@@ -112,11 +114,22 @@ def _spread(fit) -> dict:
     return {"runs": int(f.size), "median": float(np.median(f)), "min": float(f.min()), "max": float(f.max())}
 
 
+def _share_interval(rec: dict) -> list[float] | None:
+    """The record's interval for the worlds' median as shares of nominal (``robustness.median_interval``);
+    None for a record without one (too few worlds, an earlier version) or without a share."""
+    iv, nominal = rec.get("median_interval"), rec.get("nominal")
+    if not iv or not nominal or nominal <= 0:
+        return None
+    return [iv["low"] / nominal, iv["high"] / nominal]
+
+
 def _robust(row: dict) -> str:
     if row.get("robust_median") is None:
         return "-"
-    share = row.get("robust_share")
-    return f"{row['robust_median']:.1f} ({'-' if share is None else f'{100 * share:.0f}%'})"
+    share, iv = row.get("robust_share"), row.get("robust_share_interval")
+    words = "-" if share is None else f"{100 * share:.0f}%"
+    words += f"; {100 * iv[0]:.0f}-{100 * iv[1]:.0f}%" if iv else ""
+    return f"{row['robust_median']:.1f} ({words})"
 
 
 def _plot(path: Path, best: np.ndarray, title: str) -> None:
