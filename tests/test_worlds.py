@@ -246,6 +246,10 @@ def test_the_median_interval_takes_the_order_statistics_that_cover_the_median_95
     assert 0.965 <= held <= 0.99, held
     rec = robustness.record(np.r_[20.0, np.arange(16.0)], 16, 0, 1e-6, "cpu", 0.1)
     assert "(38% of nominal 20, 98% interval 15-60%; q10" in robustness.line(rec)
+    from mtran_jax.model.fitness import WORST
+
+    failed = robustness.record(np.r_[20.0, np.full(5, WORST), np.arange(11.0)], 16, 0, 1e-6, "cpu", 0.1)
+    assert failed["failed"] == 5 and "98% interval a failed world to 35%; q10" in robustness.line(failed)
 
 
 def test_the_chaos_probe_moves_only_the_initial_states_within_its_scale(two_module):

@@ -76,7 +76,10 @@ def median_interval(w: np.ndarray, level: float = 0.95) -> dict | None:
     distribution-free interval covering it at least ``level`` of the time (``coverage``: exactly how
     often). None where M is too small for one (M < 6 at 95%)."""
     m, tail = len(w), (1.0 - level) / 2.0
-    below = lambda k: sum(math.comb(m, i) for i in range(k)) / 2.0**m  # P(Binomial(M, 1/2) < k)  # noqa: E731
+
+    def below(k: int) -> float:  # P(Binomial(M, 1/2) < k)
+        return sum(math.comb(m, i) for i in range(k)) / 2.0**m
+
     k = max((k for k in range(1, m // 2 + 1) if below(k) <= tail), default=None)
     if k is None:
         return None
@@ -120,12 +123,22 @@ def line(rec: dict) -> str:
     return "; ".join(parts) + f" ({rec['backend']}, {rec['seconds']:g} s)"
 
 
+def interval_words(rec: dict) -> str | None:
+    """The median's interval as shares of nominal ("45-96%"; a failed world at an end says so): how far
+    another draw of as many worlds could move the share. None for an older record, too few worlds, or
+    no share to give."""
+    iv, nominal = rec.get("median_interval"), rec.get("nominal")
+    if not iv or not nominal or nominal <= 0:
+        return None
+    high = "a failed world" if iv["high"] <= WORST else f"{100 * iv['high'] / nominal:.0f}%"
+    if iv["low"] <= WORST:  # more failed worlds below the median than the interval's rank
+        return f"a failed world to {high}"
+    return f"{100 * iv['low'] / nominal:.0f}-{high}"
+
+
 def _interval_words(rec: dict) -> str:
-    """The median's interval as shares of nominal: how far another draw of as many worlds could move it."""
-    iv, nominal = rec.get("median_interval"), rec["nominal"]
-    if not iv or nominal <= 0:  # an older record, too few worlds, or no share to give
-        return ""
-    return f", {100 * iv['coverage']:.0f}% interval {100 * iv['low'] / nominal:.0f}-{100 * iv['high'] / nominal:.0f}%"
+    words = interval_words(rec)
+    return f", {100 * rec['median_interval']['coverage']:.0f}% interval {words}" if words else ""
 
 
 def _push_words(push: dict | None) -> str:

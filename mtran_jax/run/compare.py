@@ -55,11 +55,14 @@ def summary(run: Path, rows: list[dict]) -> dict:
     doc |= {"best_fitness": best["best"], "at_generation": best["generation"]}
     doc |= {"speed_cm_s": 100 * best["speed"], "frequency_hz": best["frequency"], "final_mean": rows[-1]["mean"]}
     if (run / "best.json").exists():
+        from ..analysis import robustness  # with JAX: only where there is a record to read
+
         b = read_json(run / "best.json")
         doc["replay_cpu_fitness"] = (b.get("replay_cpu") or {}).get("fitness")
         rec = b.get("robustness") or {}  # runs of earlier versions have none
         doc |= {"robust_median": rec.get("median"), "robust_share": rec.get("share")}
         doc["robust_share_interval"] = _share_interval(rec)
+        doc["robust_interval_words"] = robustness.interval_words(rec)  # the closing line's words
     return doc
 
 
@@ -126,10 +129,9 @@ def _share_interval(rec: dict) -> list[float] | None:
 def _robust(row: dict) -> str:
     if row.get("robust_median") is None:
         return "-"
-    share, iv = row.get("robust_share"), row.get("robust_share_interval")
-    words = "-" if share is None else f"{100 * share:.0f}%"
-    words += f"; {100 * iv[0]:.0f}-{100 * iv[1]:.0f}%" if iv else ""
-    return f"{row['robust_median']:.1f} ({words})"
+    share, words = row.get("robust_share"), row.get("robust_interval_words")
+    text = ("-" if share is None else f"{100 * share:.0f}%") + (f"; {words}" if words else "")
+    return f"{row['robust_median']:.1f} ({text})"
 
 
 def _plot(path: Path, best: np.ndarray, title: str) -> None:
