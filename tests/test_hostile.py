@@ -173,7 +173,7 @@ def test_a_deep_body_tree_on_mjx_is_said_to_compile_for_minutes_with_the_shallow
     note = tree.mjx_depth_note(morphology.parse(chain), "first")
     assert "36 bodies deep: mjx compiles every level" in note and "physics.root=centre: 19 deep" in note
     assert tree.mjx_depth_note(morphology.parse(chain), "centre") is None  # hung from its centre: 19 deep
-    assert [tree.mjx_depth_note(morphology.load(n), "first") for n in morphology.preset_names()] == [None] * 8
+    assert all(tree.mjx_depth_note(morphology.load(n), "first") is None for n in morphology.preset_names())
     logs = []  # the run says it before it builds anything (stopped there by a time limit no start meets)
     with pytest.raises(MtranError, match="reached before the first generation"):
         runner.evolve(chain, tmp_path / "r", backend="mjx", time_limit=1e-3, log=logs.append)

@@ -123,22 +123,26 @@ def line(rec: dict) -> str:
     return "; ".join(parts) + f" ({rec['backend']}, {rec['seconds']:g} s)"
 
 
-def interval_words(rec: dict) -> str | None:
-    """The median's interval as shares of nominal ("45-96%"; a failed world at an end says so): how far
-    another draw of as many worlds could move the share. None for an older record, too few worlds, or
-    no share to give."""
+def share_interval(rec: dict) -> list | None:
+    """The record's interval for the worlds' median as shares of nominal, an end that is a failed world
+    as None; None for an older record, too few worlds, or no share to give."""
     iv, nominal = rec.get("median_interval"), rec.get("nominal")
     if not iv or not nominal or nominal <= 0:
         return None
-    high = "a failed world" if iv["high"] <= WORST else f"{100 * iv['high'] / nominal:.0f}%"
-    if iv["low"] <= WORST:  # more failed worlds below the median than the interval's rank
-        return f"a failed world to {high}"
-    return f"{100 * iv['low'] / nominal:.0f}-{high}"
+    return [None if v <= WORST else v / nominal for v in (iv["low"], iv["high"])]
+
+
+def shares_words(shares: list) -> str:
+    """``share_interval`` in words ("45-96%", "a failed world to 35%"): how far another draw of as many
+    worlds could move the share."""
+    low, high = shares
+    high_words = "a failed world" if high is None else f"{100 * high:.0f}%"
+    return f"a failed world to {high_words}" if low is None else f"{100 * low:.0f}-{high_words}"
 
 
 def _interval_words(rec: dict) -> str:
-    words = interval_words(rec)
-    return f", {100 * rec['median_interval']['coverage']:.0f}% interval {words}" if words else ""
+    shares = share_interval(rec)
+    return f", {100 * rec['median_interval']['coverage']:.0f}% interval {shares_words(shares)}" if shares else ""
 
 
 def _push_words(push: dict | None) -> str:

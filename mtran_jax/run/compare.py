@@ -61,14 +61,12 @@ def summary(run: Path, rows: list[dict]) -> dict:
         doc["replay_cpu_fitness"] = (b.get("replay_cpu") or {}).get("fitness")
         rec = b.get("robustness") or {}  # runs of earlier versions have none
         doc |= {"robust_median": rec.get("median"), "robust_share": rec.get("share")}
-        doc["robust_share_interval"] = _share_interval(rec)
-        doc["robust_interval_words"] = robustness.interval_words(rec)  # the closing line's words
+        doc["robust_share_interval"] = robustness.share_interval(rec)
     return doc
 
 
 COLUMNS = ("run", "structure", "backend", "generations", "best fitness", "fresh worlds: median (share; interval)")
-COLUMNS += ("at", "cm/s")
-COLUMNS += ("Hz", "final mean")
+COLUMNS += ("at", "cm/s", "Hz", "final mean")
 
 
 def compare(folders: list[str | Path], out: str | Path) -> dict:
@@ -117,20 +115,14 @@ def _spread(fit) -> dict:
     return {"runs": int(f.size), "median": float(np.median(f)), "min": float(f.min()), "max": float(f.max())}
 
 
-def _share_interval(rec: dict) -> list[float] | None:
-    """The record's interval for the worlds' median as shares of nominal (``robustness.median_interval``);
-    None for a record without one (too few worlds, an earlier version) or without a share."""
-    iv, nominal = rec.get("median_interval"), rec.get("nominal")
-    if not iv or not nominal or nominal <= 0:
-        return None
-    return [iv["low"] / nominal, iv["high"] / nominal]
-
-
 def _robust(row: dict) -> str:
     if row.get("robust_median") is None:
         return "-"
-    share, words = row.get("robust_share"), row.get("robust_interval_words")
-    text = ("-" if share is None else f"{100 * share:.0f}%") + (f"; {words}" if words else "")
+    from ..analysis import robustness
+
+    share, shares = row.get("robust_share"), row.get("robust_share_interval")
+    text = "-" if share is None else f"{100 * share:.0f}%"
+    text += f"; {robustness.shares_words(shares)}" if shares else ""
     return f"{row['robust_median']:.1f} ({text})"
 
 
