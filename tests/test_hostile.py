@@ -436,6 +436,23 @@ def test_a_genome_file_is_checked_entry_by_entry(weights, init, said):
     assert g.weights.dtype == np.int8 and g.init.dtype == np.float32 and int(g.weights[1, 0]) == -1
 
 
+@pytest.mark.parametrize(
+    "doc, said",
+    [
+        ({"name": "c", "modules": []}, "--genome {f}: a configuration, not a gait (run `mtran simulate {f}`)"),
+        ({"weights": [[0]], "init": [[0, 0, 0, 0]]}, "--genome {f}: names no configuration; give one too"),
+    ],
+)
+def test_a_genome_file_that_names_no_structure_says_what_it_is(tmp_path, capsys, doc, said):
+    from mtran_jax import cli
+
+    f = tmp_path / "g.json"
+    f.write_text(json.dumps(doc))
+    assert cli.main(["simulate", "--genome", str(f), "--out", str(tmp_path / "sim")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert said.format(f=f) in err and len(err.splitlines()) == 1 and not (tmp_path / "sim").exists()
+
+
 def test_a_json_file_with_a_key_twice_is_refused_and_a_byte_order_mark_is_not(tmp_path):
     robot = morphology.read("two_module")
     path = tmp_path / "robot.json"

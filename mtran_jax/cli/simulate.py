@@ -33,19 +33,26 @@ def _load_genome(path: str, data: dict, num: int, cfg):
         raise MtranError(f"--genome {path}: {str(e).removeprefix('genome: ')}") from None
 
 
-def _replay_structure(config, genome_file, own):
+def _replay_structure(config, genome_file, data: dict):
     """The structure simulate runs: ``config``, else the one a best.json was evolved on (the copy it
     keeps, or the preset it names), and a note where the gait is replayed on another layout than its own."""
     from ..robot import morphology
 
+    own = data.get("configuration")
     if isinstance(own, str):  # a best.json of an earlier version: the name of a preset or file
         try:
             own = morphology.read(own)
         except MtranError:
             own = None
     if config is None:
-        if not isinstance(own, dict):
+        if not genome_file:
             raise MtranError("give a configuration (a preset or a file), or a --genome best.json (it names its own)")
+        if "modules" in data:
+            f = genome_file
+            raise MtranError(f"--genome {f}: a configuration, not a gait (run `mtran simulate {f}`)")
+        if not isinstance(own, dict):
+            hint = "(`mtran simulate CONFIG --genome ...`)"
+            raise MtranError(f"--genome {genome_file}: names no configuration; give one too {hint}")
         return morphology.parse(own, f"--genome {genome_file}: its configuration"), None
     morph = morphology.load(config)
     if isinstance(own, dict) and morphology.layout(own) != morphology.layout(morph):
@@ -69,7 +76,7 @@ def cmd_simulate(args) -> int:
     saved = data.get("settings") if not args.settings else None  # a best.json replays under its run's settings
     base = S.load(saved=saved, source=f"--genome {args.genome}: its settings") if isinstance(saved, dict) else None
     cfg = settings_from(args, base)
-    morph, note = _replay_structure(args.config, args.genome, data.get("configuration"))
+    morph, note = _replay_structure(args.config, args.genome, data)
     mjm = mjcf.build_model(morph, cfg)
     ep = episode.make_episode(mjm, morph, cfg)
     if args.genome:
