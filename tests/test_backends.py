@@ -105,12 +105,32 @@ def test_warp_on_the_cpu_agrees_with_mjx_and_the_cpu_backend(tiny_warp, mjx_eval
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("mjx")  # one worker: the session's MJX programs compile once, Warp's kernels build once
-def test_warp_overflow_is_detected_and_reported(tiny_warp):
+def test_warp_overflow_is_detected_and_reported_and_its_kernels_are_built_first(tiny_warp, monkeypatch):
+    import warp
+
+    from mtran_jax.sim import mjx as sim_mjx
+
     mjm, ep, pop = tiny_warp
     _, n = MjxBackend(mjm, ep, impl="warp", sizes=Sizes(1, 4)).evaluate_with_overflow(pop)
     assert int(n) == 8  # one contact per world: every individual lost contacts
-    _, n = MjxBackend(mjm, ep, impl="warp").evaluate_with_overflow(pop)
+    launched, real = set(), (warp.launch, warp.launch_tiled)
+
+    def spy(i):
+        def launch(kernel, *args, **kwargs):
+            launched.add(kernel.module.name)
+            return real[i](kernel, *args, **kwargs)
+
+        return launch
+
+    monkeypatch.setattr(warp, "launch", spy(0))
+    monkeypatch.setattr(warp, "launch_tiled", spy(1))
+    _, n = MjxBackend(mjm, ep, impl="warp").evaluate_with_overflow(jax.tree.map(lambda x: x[:3], pop))
     assert int(n) == 0  # the sizes from the structure suffice
+    # every MuJoCo Warp module the episode launched was built before its first step (MJX's own FFI module
+    # gets its kernels only then)
+    built = set().union(*sim_mjx.BUILT.values())
+    assert launched and "mujoco.mjx.third_party.mujoco_warp._src.smooth" in built
+    assert launched - built <= {"mujoco.mjx.warp.ffi"}, launched - built
     line = callbacks.overflow_line(8, 3, Sizes(1, 4))
     assert "physics.contacts" in line and "\n" not in line
 

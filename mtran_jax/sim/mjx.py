@@ -51,6 +51,63 @@ def put_model(mjm: mujoco.MjModel, device, impl: str):
     return mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0)))
 
 
+BUILT: dict[tuple, tuple[str, ...]] = {}  # (model digest, Warp device, nworld, sizes) -> the modules built
+
+
+def build_warp_kernels(mjm: mujoco.MjModel, device, nworld: int, sizes: Sizes) -> tuple[str, ...]:
+    """Build the MuJoCo Warp modules a step of ``mjm`` needs, in parallel on every core; returns their names.
+
+    Warp builds a module the first time one of its kernels launches, one module after another (on a
+    GPU, inside the first call's graph capture): an empty kernel cache then costs the first generation
+    minutes. A step of the batch with its launches recorded instead of run (each loop and branch body
+    once) names every module; ``warp.force_load`` builds them on a thread per core, and the first real
+    step loads them from Warp's cache. Any failure leaves the modules to build at their first launch,
+    as without this; MTRAN_WARP_PRELOAD=0 turns it off (to time the difference)."""
+    import hashlib
+    import os
+
+    import warp as wp
+    from mujoco.mjx.third_party import mujoco_warp as mjw
+
+    if os.environ.get("MTRAN_WARP_PRELOAD", "1") == "0":
+        return ()
+    buf = np.zeros(mujoco.mj_sizeModel(mjm), np.uint8)
+    mujoco.mj_saveModel(mjm, None, buf)
+    dev = wp.device_from_jax(device)
+    key = (hashlib.sha256(buf).hexdigest(), str(dev), nworld, sizes)
+    if key in BUILT:
+        return BUILT[key]
+    modules: dict = {}
+
+    def record(kernel, *args, **kwargs):
+        modules[kernel.module.name] = kernel.module
+
+    def loop_once(condition, while_body, stream=None, **kwargs):
+        while_body(**kwargs)
+
+    def both_branches(condition, on_true=None, on_false=None, stream=None, **kwargs):
+        for branch in (on_true, on_false):
+            if callable(branch):
+                branch(**kwargs)
+
+    real = wp.launch, wp.launch_tiled, wp.capture_while, wp.capture_if
+    wp.launch = wp.launch_tiled = record
+    wp.capture_while, wp.capture_if = loop_once, both_branches
+    try:
+        with wp.ScopedDevice(dev), contextlib.redirect_stdout(io.StringIO()):  # its overflow prints
+            d = mjw.make_data(mjm, nworld=nworld, naconmax=nworld * sizes.contacts, njmax=sizes.rows)
+            m = mjw.put_model(mjm)
+            m.opt.warn_overflow = 0  # as put_model's: the kernels that read it are built by its value
+            mjw.step(m, d)
+    except Exception:  # noqa: BLE001 - an optimisation only: the lazy build stays correct
+        return ()
+    finally:
+        wp.launch, wp.launch_tiled, wp.capture_while, wp.capture_if = real
+    wp.force_load(device=dev, modules=list(modules.values()), max_workers=os.cpu_count() or 1)
+    BUILT[key] = tuple(modules)
+    return BUILT[key]
+
+
 class Sizes(NamedTuple):
     """Warp's preallocated constraint sizes: contacts per world (the pool is their total over the
     batch) and constraint rows per world."""
@@ -81,6 +138,7 @@ def initial_data(mjm: mujoco.MjModel, mx, impl: str = "jax", nworld: int = 1, si
     dev = jax.local_devices()[0]
     if impl == "warp":
         sizes = sizes or warp_sizes(mjm)
+        build_warp_kernels(mjm, dev, nworld, sizes)
         d = mjx.make_data(mjm, device=dev, impl="warp", naconmax=nworld * sizes.contacts, njmax=sizes.rows)
     else:
         d = mjx.make_data(mjm, device=dev)
