@@ -51,6 +51,30 @@ def put_model(mjm: mujoco.MjModel, device, impl: str):
     return mx.replace(opt=mx.opt.replace(_impl=mx.opt._impl.replace(warn_overflow=0)))
 
 
+class Sizes(NamedTuple):
+    """Warp's preallocated constraint sizes: contacts per world (the pool is their total over the
+    batch) and constraint rows per world."""
+
+    contacts: int
+    rows: int
+
+
+def warp_sizes(mjm: mujoco.MjModel, contacts: int = 0, rows: int = 0) -> Sizes:
+    """Sizes from the settings, 0 meaning from the structure: 4 contacts per colliding geom (a
+    block on the ground touches at up to 4 points), and per contact 2 (condim - 1) pyramid rows
+    plus the welds' 6, one per limited joint and per frictional dof."""
+    ngeom = int(np.sum((mjm.geom_contype != 0) | (mjm.geom_conaffinity != 0)))
+    contacts = contacts or 4 * ngeom
+    condim = int(mjm.geom_condim.max()) if mjm.ngeom else 3
+    auto = (
+        contacts * max(1, 2 * (condim - 1))
+        + 6 * mjm.neq
+        + int(mjm.jnt_limited.sum())
+        + int(np.sum(mjm.dof_frictionloss > 0))
+    )
+    return Sizes(contacts, rows or auto)
+
+
 BUILT: dict[tuple, tuple[str, ...]] = {}  # (model digest, Warp device, nworld, sizes) -> the modules built
 
 
@@ -106,30 +130,6 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, nworld: int, sizes: Sizes) -
     wp.force_load(device=dev, modules=list(modules.values()), max_workers=os.cpu_count() or 1)
     BUILT[key] = tuple(modules)
     return BUILT[key]
-
-
-class Sizes(NamedTuple):
-    """Warp's preallocated constraint sizes: contacts per world (the pool is their total over the
-    batch) and constraint rows per world."""
-
-    contacts: int
-    rows: int
-
-
-def warp_sizes(mjm: mujoco.MjModel, contacts: int = 0, rows: int = 0) -> Sizes:
-    """Sizes from the settings, 0 meaning from the structure: 4 contacts per colliding geom (a
-    block on the ground touches at up to 4 points), and per contact 2 (condim - 1) pyramid rows
-    plus the welds' 6, one per limited joint and per frictional dof."""
-    ngeom = int(np.sum((mjm.geom_contype != 0) | (mjm.geom_conaffinity != 0)))
-    contacts = contacts or 4 * ngeom
-    condim = int(mjm.geom_condim.max()) if mjm.ngeom else 3
-    auto = (
-        contacts * max(1, 2 * (condim - 1))
-        + 6 * mjm.neq
-        + int(mjm.jnt_limited.sum())
-        + int(np.sum(mjm.dof_frictionloss > 0))
-    )
-    return Sizes(contacts, rows or auto)
 
 
 def initial_data(mjm: mujoco.MjModel, mx, impl: str = "jax", nworld: int = 1, sizes: Sizes | None = None):
