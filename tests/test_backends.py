@@ -128,7 +128,7 @@ def test_warp_overflow_is_detected_and_reported_and_its_kernels_are_built_first(
     assert int(n) == 0  # the sizes from the structure suffice
     # every MuJoCo Warp module the episode launched was built before its first step (MJX's own FFI module
     # gets its kernels only then)
-    built = set().union(*sim_mjx.BUILT.values())
+    built = set(sim_mjx.BUILT[(sim_mjx.model_digest(mjm), "cpu", sim_mjx.warp_sizes(mjm))])  # this backend's
     assert launched and "mujoco.mjx.third_party.mujoco_warp._src.smooth" in built
     assert launched - built <= {"mujoco.mjx.warp.ffi"}, launched - built
     line = callbacks.overflow_line(8, 3, Sizes(1, 4))

@@ -75,19 +75,28 @@ def warp_sizes(mjm: mujoco.MjModel, contacts: int = 0, rows: int = 0) -> Sizes:
     return Sizes(contacts, rows or auto)
 
 
-BUILT: dict[tuple, tuple[str, ...]] = {}  # (model digest, Warp device, nworld, sizes) -> the modules built
+def model_digest(mjm: mujoco.MjModel) -> str:
+    """SHA-256 of the compiled model's binary: two models are one for Warp's kernels where it is equal."""
+    import hashlib
+
+    buf = np.zeros(mujoco.mj_sizeModel(mjm), np.uint8)
+    mujoco.mj_saveModel(mjm, None, buf)
+    return hashlib.sha256(buf).hexdigest()
 
 
-def build_warp_kernels(mjm: mujoco.MjModel, device, nworld: int, sizes: Sizes) -> tuple[str, ...]:
+BUILT: dict[tuple, tuple[str, ...]] = {}  # (model digest, Warp device, sizes) -> the modules built
+
+
+def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes) -> tuple[str, ...]:
     """Build the MuJoCo Warp modules a step of ``mjm`` needs, in parallel on every core; returns their names.
 
     Warp builds a module the first time one of its kernels launches, one module after another (on a
     GPU, inside the first call's graph capture): an empty kernel cache then costs the first generation
-    minutes. A step of the batch with its launches recorded instead of run (each loop and branch body
-    once) names every module; ``warp.force_load`` builds them on a thread per core, and the first real
-    step loads them from Warp's cache. Any failure leaves the modules to build at their first launch,
-    as without this; MTRAN_WARP_PRELOAD=0 turns it off (to time the difference)."""
-    import hashlib
+    minutes. A step of one world with its launches recorded instead of run (each loop and branch body
+    once) names every module (the same for any batch; the constraint rows change some), ``warp.force_load``
+    builds them on a thread per core, and the first real step loads them from Warp's cache. Any failure
+    leaves the modules to build at their first launch, as without this; MTRAN_WARP_PRELOAD=0 turns it off
+    (to time the difference)."""
     import os
 
     import warp as wp
@@ -95,10 +104,8 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, nworld: int, sizes: Sizes) -
 
     if os.environ.get("MTRAN_WARP_PRELOAD", "1") == "0":
         return ()
-    buf = np.zeros(mujoco.mj_sizeModel(mjm), np.uint8)
-    mujoco.mj_saveModel(mjm, None, buf)
     dev = wp.device_from_jax(device)
-    key = (hashlib.sha256(buf).hexdigest(), str(dev), nworld, sizes)
+    key = (model_digest(mjm), str(dev), sizes)
     if key in BUILT:
         return BUILT[key]
     modules: dict = {}
@@ -119,7 +126,7 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, nworld: int, sizes: Sizes) -
     wp.capture_while, wp.capture_if = loop_once, both_branches
     try:
         with wp.ScopedDevice(dev), contextlib.redirect_stdout(io.StringIO()):  # its overflow prints
-            d = mjw.make_data(mjm, nworld=nworld, naconmax=nworld * sizes.contacts, njmax=sizes.rows)
+            d = mjw.make_data(mjm, nworld=1, naconmax=sizes.contacts, njmax=sizes.rows)
             m = mjw.put_model(mjm)
             m.opt.warn_overflow = 0  # as put_model's: the kernels that read it are built by its value
             mjw.step(m, d)
@@ -138,7 +145,7 @@ def initial_data(mjm: mujoco.MjModel, mx, impl: str = "jax", nworld: int = 1, si
     dev = jax.local_devices()[0]
     if impl == "warp":
         sizes = sizes or warp_sizes(mjm)
-        build_warp_kernels(mjm, dev, nworld, sizes)
+        build_warp_kernels(mjm, dev, sizes)
         d = mjx.make_data(mjm, device=dev, impl="warp", naconmax=nworld * sizes.contacts, njmax=sizes.rows)
     else:
         d = mjx.make_data(mjm, device=dev)
