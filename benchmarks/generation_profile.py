@@ -1,5 +1,8 @@
 """Where one generation's time goes on a backend, each part timed alone at the run's batch shape.
 
+- ``build`` (warp): Warp's modules built on every core before the first step (``build_warp_kernels``;
+  its seconds hold the whole build only from an empty kernel cache, ``WARP_CACHE_PATH``), and how many
+  module variants (one per block size a launch asks).
 - ``physics``: MuJoCo alone on the same model and batch (a sine on every joint for the controls, no
   CPG, no episode rules): the floor the evaluation cannot go under (mjx and warp only).
 - ``evaluate``: the backend's evaluation (physics, the CPG, the episode's rules, the idle reset).
@@ -122,11 +125,16 @@ def main(argv=None) -> dict:
     cfg = settings.override(cfg, ["robustness.worlds=0", *args.set])  # the loop's part: no robustness batch
     morph, mjm, ep = setup(args.config, cfg)
     sizes = runner.pool_sizes(backend, mjm, cfg)
+    parts = {}
+    if backend == "warp":  # before the backend, whose start state would build them
+        t0 = time.perf_counter()
+        built = rollout.build_warp_kernels(mjm, jax.local_devices()[0], sizes, strict=True)
+        seconds, modules = time.perf_counter() - t0, {name for name, _ in built}
+        parts["build"] = {"first_s": seconds, "variants": len(built), "modules": len(modules)}
     sim = runner.make_backend(backend, mjm, ep, sizes=sizes)
     opt = optimizers.make(cfg.run.optimizer, cfg, morph)
     state = loop.init_state(opt, [0], morph.num)
     pop = jax.jit(jax.vmap(opt.ask))(state.opt)
-    parts = {}
     if backend != "cpu":
         phases = jnp.linspace(0.0, 2 * np.pi, args.population, endpoint=False)
         parts["physics"] = timed(physics_only(mjm, ep, sim.impl, args.population, sizes), phases, repeats=args.repeats)
@@ -150,7 +158,7 @@ def main(argv=None) -> dict:
         "settings": args.set,
         "physics_steps_per_generation": steps * cfg.fitness.replicas,
         "parts": parts,
-        "share_of_step": {k: parts[k]["steady_s"] / parts["step"]["steady_s"] for k in parts},
+        "share_of_step": {k: p["steady_s"] / parts["step"]["steady_s"] for k, p in parts.items() if "steady_s" in p},
         "note": "steady_s: best of the repeats after a first call; loop: the median wall between generation "
         "ends of a run with its folder (robustness batch and video off), outside_step_s: that less the step's median",
     }

@@ -117,7 +117,7 @@ def test_warp_overflow_is_detected_and_reported_and_its_kernels_are_built_first(
 
     def spy(i):
         def launch(kernel, *args, **kwargs):
-            launched.add(kernel.module.name)
+            launched.add((kernel.module.name, int(kwargs.get("block_dim") or 0)))
             return real[i](kernel, *args, **kwargs)
 
         return launch
@@ -126,11 +126,12 @@ def test_warp_overflow_is_detected_and_reported_and_its_kernels_are_built_first(
     monkeypatch.setattr(warp, "launch_tiled", spy(1))
     _, n = MjxBackend(mjm, ep, impl="warp").evaluate_with_overflow(jax.tree.map(lambda x: x[:3], pop))
     assert int(n) == 0  # the sizes from the structure suffice
-    # every MuJoCo Warp module the episode launched was built before its first step (MJX's own FFI module
-    # gets its kernels only then)
+    # every MuJoCo Warp module the episode launched was built before its first step at each block size it
+    # was launched with (a GPU builds one variant per size); MJX's own FFI module gets its kernels only then
     built = set(sim_mjx.BUILT[(sim_mjx.model_digest(mjm), "cpu", sim_mjx.warp_sizes(mjm))])  # this backend's
-    assert launched and "mujoco.mjx.third_party.mujoco_warp._src.smooth" in built
-    assert launched - built <= {"mujoco.mjx.warp.ffi"}, launched - built
+    assert ("mujoco.mjx.third_party.mujoco_warp._src.smooth", 0) in built
+    assert any(dim for _, dim in launched)  # the sizes MuJoCo Warp asks are seen, not only the default
+    assert {name for name, _ in launched - built} <= {"mujoco.mjx.warp.ffi"}, launched - built
     line = callbacks.overflow_line(8, 3, Sizes(1, 4))
     assert "physics.contacts" in line and "\n" not in line
 

@@ -84,20 +84,24 @@ def model_digest(mjm: mujoco.MjModel) -> str:
     return hashlib.sha256(buf).hexdigest()
 
 
-BUILT: dict[tuple, tuple[str, ...]] = {}  # (model digest, Warp device, sizes) -> the modules built
+BUILT: dict[tuple, tuple[tuple[str, int], ...]] = {}  # (model digest, Warp device, sizes) -> the variants built
 
 
-def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes) -> tuple[str, ...]:
-    """Build the MuJoCo Warp modules a step of ``mjm`` needs, in parallel on every core; returns their names.
+def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes, strict: bool = False) -> tuple[tuple[str, int], ...]:
+    """Build the MuJoCo Warp modules a step of ``mjm`` needs, in parallel on every core; returns the
+    variants built: (module name, block size asked, 0 for Warp's default).
 
     Warp builds a module the first time one of its kernels launches, one module after another (on a
     GPU, inside the first call's graph capture): an empty kernel cache then costs the first generation
     minutes. A step of one world with its launches recorded instead of run (each loop and branch body
-    once) names every module (the same for any batch; the constraint rows change some), ``warp.force_load``
-    builds them on a thread per core, and the first real step loads them from Warp's cache. Any failure
-    leaves the modules to build at their first launch, as without this; MTRAN_WARP_PRELOAD=0 turns it off
-    (to time the difference)."""
+    once) names every module (the same for any batch; the constraint rows change some) and the block
+    size of each launch: on a GPU a module is built once per block size (MuJoCo Warp asks several), on
+    the CPU all are one. The modules are then built on a thread per core (a module's sizes in turn),
+    and the first real step loads them from Warp's cache. Any failure leaves the modules to build at
+    their first launch, as without this (``strict`` raises it instead, for a benchmark to see);
+    MTRAN_WARP_PRELOAD=0 turns it off (to time the difference)."""
     import os
+    from concurrent.futures import ThreadPoolExecutor
 
     import warp as wp
     from mujoco.mjx.third_party import mujoco_warp as mjw
@@ -108,10 +112,10 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes) -> tuple[str, 
     key = (model_digest(mjm), str(dev), sizes)
     if key in BUILT:
         return BUILT[key]
-    modules: dict = {}
+    variants: dict = {}
 
-    def record(kernel, *args, **kwargs):
-        modules[kernel.module.name] = kernel.module
+    def record(kernel, *args, block_dim=None, **kwargs):
+        variants[(kernel.module.name, int(block_dim or 0))] = kernel.module
 
     def loop_once(condition, while_body, stream=None, **kwargs):
         while_body(**kwargs)
@@ -131,11 +135,23 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes) -> tuple[str, 
             m.opt.warn_overflow = 0  # as put_model's: the kernels that read it are built by its value
             mjw.step(m, d)
     except Exception:  # noqa: BLE001 - an optimisation only: the lazy build stays correct
+        if strict:
+            raise
         return ()
     finally:
         wp.launch, wp.launch_tiled, wp.capture_while, wp.capture_if = real
-    wp.force_load(device=dev, modules=list(modules.values()), max_workers=os.cpu_count() or 1)
-    BUILT[key] = tuple(modules)
+
+    sizes_of: dict = {}  # module -> its block sizes, built in turn (one module is never built twice at once)
+    for (_, dim), module in variants.items():
+        sizes_of.setdefault(module, []).append(dim)
+
+    def build(module):  # block size 0: the one a launch that names none gets
+        for dim in sizes_of[module]:
+            wp.force_load(device=dev, modules=[module], block_dim=dim, max_workers=0)
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        list(pool.map(build, sizes_of))
+    BUILT[key] = tuple(variants)
     return BUILT[key]
 
 
