@@ -93,18 +93,16 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes, strict: bool =
 
     Warp builds a module the first time one of its kernels launches, one module after another (on a
     GPU, inside the first call's graph capture): an empty kernel cache then costs the first generation
-    minutes. A step of one world with its launches recorded instead of run (each loop and branch body
-    once) names every module (the same for any batch; the constraint rows change some) and the block
-    size of each launch: on a GPU a module is built once per block size (MuJoCo Warp asks several), on
-    the CPU all are one. The modules are then built on a thread per core (a module's sizes in turn),
-    and the first real step loads them from Warp's cache. Any failure leaves the modules to build at
-    their first launch, as without this (``strict`` raises it instead, for a benchmark to see);
-    MTRAN_WARP_PRELOAD=0 turns it off (to time the difference)."""
+    minutes. ``_launches`` names every module a step launches and the block size of each launch: on a
+    GPU a module is built once per block size (MuJoCo Warp asks several), on the CPU all are one. The
+    modules are then built on a thread per core (a module's sizes in turn), and the first real step
+    loads them from Warp's cache. Any failure leaves the modules to build at their first launch, as
+    without this (``strict`` raises it instead, for a benchmark to see); MTRAN_WARP_PRELOAD=0 turns it
+    off (to time the difference)."""
     import os
     from concurrent.futures import ThreadPoolExecutor
 
     import warp as wp
-    from mujoco.mjx.third_party import mujoco_warp as mjw
 
     if os.environ.get("MTRAN_WARP_PRELOAD", "1") == "0":
         return ()
@@ -112,6 +110,33 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes, strict: bool =
     key = (model_digest(mjm), str(dev), sizes)
     if key in BUILT:
         return BUILT[key]
+    try:
+        variants = _launches(mjm, dev, sizes)
+    except Exception:  # noqa: BLE001 - an optimisation only: the lazy build stays correct
+        if strict:
+            raise
+        return ()
+    sizes_of: dict = {}  # module -> its block sizes, built in turn (one module is never built twice at once)
+    for (_, dim), module in variants.items():
+        sizes_of.setdefault(module, []).append(dim)
+
+    def build(module):  # block size 0: the one a launch that names none gets
+        for dim in sizes_of[module]:
+            wp.force_load(device=dev, modules=[module], block_dim=dim, max_workers=0)
+
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+        list(pool.map(build, sizes_of))
+    BUILT[key] = tuple(variants)
+    return BUILT[key]
+
+
+def _launches(mjm: mujoco.MjModel, dev, sizes: Sizes) -> dict:
+    """{(module name, block size asked or 0): module} of every launch of one step of one world, run with
+    its launches recorded instead of run (each loop and branch body once): the same modules for any
+    batch (the constraint rows change some)."""
+    import warp as wp
+    from mujoco.mjx.third_party import mujoco_warp as mjw
+
     variants: dict = {}
 
     def record(kernel, *args, block_dim=None, **kwargs):
@@ -134,25 +159,9 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes, strict: bool =
             m = mjw.put_model(mjm)
             m.opt.warn_overflow = 0  # as put_model's: the kernels that read it are built by its value
             mjw.step(m, d)
-    except Exception:  # noqa: BLE001 - an optimisation only: the lazy build stays correct
-        if strict:
-            raise
-        return ()
     finally:
         wp.launch, wp.launch_tiled, wp.capture_while, wp.capture_if = real
-
-    sizes_of: dict = {}  # module -> its block sizes, built in turn (one module is never built twice at once)
-    for (_, dim), module in variants.items():
-        sizes_of.setdefault(module, []).append(dim)
-
-    def build(module):  # block size 0: the one a launch that names none gets
-        for dim in sizes_of[module]:
-            wp.force_load(device=dev, modules=[module], block_dim=dim, max_workers=0)
-
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        list(pool.map(build, sizes_of))
-    BUILT[key] = tuple(variants)
-    return BUILT[key]
+    return variants
 
 
 def initial_data(mjm: mujoco.MjModel, mx, impl: str = "jax", nworld: int = 1, sizes: Sizes | None = None):
