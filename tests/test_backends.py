@@ -132,6 +132,14 @@ def test_warp_overflow_is_detected_and_reported_and_its_kernels_are_built_first(
     assert ("mujoco.mjx.third_party.mujoco_warp._src.smooth", 0) in built
     assert any(dim for _, dim in launched)  # the sizes MuJoCo Warp asks are seen, not only the default
     assert {name for name, _ in launched - built} <= {"mujoco.mjx.warp.ffi"}, launched - built
+
+    def broken(*args):
+        raise RuntimeError("no dry run")
+
+    monkeypatch.setattr(sim_mjx, "_launches", broken)  # a failing build leaves the modules to the lazy path
+    assert sim_mjx.build_warp_kernels(mjm, jax.local_devices()[0], Sizes(2, 7)) == ()
+    with pytest.raises(RuntimeError, match="no dry run"):  # a benchmark asks to see it
+        sim_mjx.build_warp_kernels(mjm, jax.local_devices()[0], Sizes(2, 7), strict=True)
     line = callbacks.overflow_line(8, 3, Sizes(1, 4))
     assert "physics.contacts" in line and "\n" not in line
 

@@ -110,22 +110,22 @@ def build_warp_kernels(mjm: mujoco.MjModel, device, sizes: Sizes, strict: bool =
     key = (model_digest(mjm), str(dev), sizes)
     if key in BUILT:
         return BUILT[key]
-    try:
-        variants = _launches(mjm, dev, sizes)
-    except Exception:  # noqa: BLE001 - an optimisation only: the lazy build stays correct
-        if strict:
-            raise
-        return ()
     sizes_of: dict = {}  # module -> its block sizes, built in turn (one module is never built twice at once)
-    for (_, dim), module in variants.items():
-        sizes_of.setdefault(module, []).append(dim)
 
     def build(module):  # block size 0: the one a launch that names none gets
         for dim in sizes_of[module]:
             wp.force_load(device=dev, modules=[module], block_dim=dim, max_workers=0)
 
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
-        list(pool.map(build, sizes_of))
+    try:
+        variants = _launches(mjm, dev, sizes)
+        for (_, dim), module in variants.items():
+            sizes_of.setdefault(module, []).append(dim)
+        with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+            list(pool.map(build, sizes_of))  # a module no real launch reaches may fail: left to the lazy path
+    except Exception:  # noqa: BLE001 - an optimisation only: the lazy build stays correct
+        if strict:
+            raise
+        return ()
     BUILT[key] = tuple(variants)
     return BUILT[key]
 
