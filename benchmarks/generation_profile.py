@@ -1,8 +1,10 @@
 """Where one generation's time goes on a backend, each part timed alone at the run's batch shape.
 
 - ``build`` (warp): Warp's modules built on every core before the first step (``build_warp_kernels``;
-  its seconds hold the whole build only from an empty kernel cache, ``WARP_CACHE_PATH``), and how many
-  module variants (one per block size a launch asks).
+  its seconds hold the whole build only from an empty kernel cache, ``WARP_CACHE_PATH``), how many
+  module variants (one per block size a launch asks), and ``late``: the variants the physics and the
+  evaluation then loaded that the build had not (MJX's own FFI module is expected there; on the CPU,
+  ``--cpu-blocks`` gives each block size its own module variant, as a GPU does).
 - ``physics``: MuJoCo alone on the same model and batch (a sine on every joint for the controls, no
   CPG, no episode rules): the floor the evaluation cannot go under (mjx and warp only).
 - ``evaluate``: the backend's evaluation (physics, the CPG, the episode's rules, the idle reset).
@@ -73,6 +75,23 @@ def physics_only(mjm, ep, impl: str, pop: int, sizes):
     return jax.jit(jax.vmap(world))
 
 
+def late_loads():
+    """A spy on Warp's module loads: the list it fills with each (module, block size) loaded for the first
+    time from now on, and the function that takes the spy off."""
+    import warp as wp
+
+    late, real = [], wp.Module.load
+
+    def load(self, device, block_dim=None, *args, **kwargs):
+        dim = block_dim if block_dim is not None else self.options["block_dim"]
+        if (wp.get_device(device).context, dim) not in self.execs:
+            late.append([self.name.rsplit(".", 1)[-1], dim])
+        return real(self, device, block_dim, *args, **kwargs)
+
+    wp.Module.load = load
+    return late, lambda: setattr(wp.Module, "load", real)
+
+
 class Stamps:
     """A run-loop callback that notes the time after each generation's callbacks have run."""
 
@@ -117,8 +136,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--backend", default="auto", choices=("auto", "cpu", "mjx", "warp"))
     ap.add_argument("--repeats", type=at_least(1), default=3)
     ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help="a setting, as mtran's")
+    ap.add_argument("--cpu-blocks", action="store_true", help="warp on the CPU: a module per block size, as on a GPU")
     ap.add_argument("--out", default=None)
     args = ap.parse_args(argv)
+    if args.cpu_blocks:
+        import warp as wp
+
+        wp.config.enable_cpu_blocks = True
     out = output_file(args.out)
     backend = backends.pick(args.backend)
     cfg = run_settings(args.population, args.repeats + 1, args.seconds)
@@ -131,6 +155,7 @@ def main(argv=None) -> dict:
         built = rollout.build_warp_kernels(mjm, jax.local_devices()[0], sizes, strict=True)
         seconds, modules = time.perf_counter() - t0, {name for name, _ in built}
         parts["build"] = {"first_s": seconds, "variants": len(built), "modules": len(modules)}
+        late, unspy = late_loads()
     sim = runner.make_backend(backend, mjm, ep, sizes=sizes)
     opt = optimizers.make(cfg.run.optimizer, cfg, morph)
     state = loop.init_state(opt, [0], morph.num)
@@ -139,6 +164,9 @@ def main(argv=None) -> dict:
         phases = jnp.linspace(0.0, 2 * np.pi, args.population, endpoint=False)
         parts["physics"] = timed(physics_only(mjm, ep, sim.impl, args.population, sizes), phases, repeats=args.repeats)
         parts["evaluate"] = timed(sim.evaluate_with_overflow, pop, repeats=args.repeats)
+        if backend == "warp":
+            unspy()
+            parts["build"]["late"] = late
     else:
         sim.warmup(pop)
         parts["evaluate"] = timed(sim.evaluate, pop, repeats=args.repeats)

@@ -184,3 +184,29 @@ def test_mjx_record_matches_its_evaluation_and_compiles_once(two_module, mjx_bac
     assert not np.array_equal(traj.qpos, traj2.qpos)
     np.testing.assert_allclose(float(m.fitness), float(batch.fitness[3]), rtol=1e-4, atol=1e-4)
     assert traj.angles.shape == (ep.n_ctrl, morph.num) and traj.com.shape == (ep.n_ctrl + 1, 3)
+
+
+UNREAD = """
+import jax
+from mtran_jax import settings
+from mtran_jax.cli.bench import setup
+from mtran_jax.model import genome
+from mtran_jax.sim.mjx import MjxBackend
+cfg = settings.override(settings.defaults(), {"episode.seconds": 0.15})
+morph, mjm, ep = setup("two_module", cfg)
+MjxBackend(mjm, ep, impl="warp").evaluate(genome.population(jax.random.PRNGKey(0), 4, morph.num, cfg))
+print("dispatched", flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_a_process_that_ends_with_a_warp_evaluation_in_flight_exits():
+    """An evaluation dispatched and never read, then the end of the script: the process waits for it and
+    exits (without the wait, XLA's teardown of its CPU client hangs for good)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).parent.parent
+    out = subprocess.run([sys.executable, "-c", UNREAD], capture_output=True, text=True, cwd=root, timeout=600)
+    assert out.returncode == 0 and "dispatched" in out.stdout, out.stderr[-2000:]

@@ -220,3 +220,37 @@ def test_generation_profile_times_each_part_on_the_cpu_backend(tmp_path):
     assert len(d["parts"]["loop"]["step_s"]) == 2  # the generations after the first, each timed by the run
     assert d["parts"]["loop"]["steady_s"] >= min(d["parts"]["loop"]["step_s"])
     assert d["physics_steps_per_generation"] == 4 * 10 * 3  # 0.15 s of 15 ms steps, 3 physics steps each
+
+
+LATE_LOADS = """
+import json, sys
+import jax, warp
+warp.config.enable_cpu_blocks = True  # a module variant per block size, as on a GPU
+from benchmarks.generation_profile import late_loads
+from mtran_jax import settings
+from mtran_jax.cli.bench import setup
+from mtran_jax.model import genome
+from mtran_jax.sim import mjx
+cfg = settings.override(settings.defaults(), {"episode.seconds": 0.15})
+morph, mjm, ep = setup("two_module", cfg)
+built = mjx.build_warp_kernels(mjm, jax.local_devices()[0], mjx.warp_sizes(mjm), strict=True)
+late, unspy = late_loads()
+mjx.MjxBackend(mjm, ep, impl="warp").evaluate(genome.population(jax.random.PRNGKey(0), 4, morph.num, cfg))
+print(json.dumps({"built": built, "late": late}), flush=True)
+"""
+
+
+@pytest.mark.slow
+def test_the_warp_kernel_build_leaves_no_block_size_to_the_first_launch_as_on_a_gpu():
+    """With Warp's block sizes as on a GPU (on the CPU they all resolve to one otherwise), every module
+    variant the episode loads was built before it, MJX's own FFI module (kernels only at its first call)
+    excepted; a build of Warp's default sizes alone leaves MuJoCo Warp's tiled solver kernels late."""
+    import subprocess
+    import sys
+
+    root = Path(__file__).parent.parent
+    out = subprocess.run([sys.executable, "-c", LATE_LOADS], capture_output=True, text=True, cwd=root, timeout=900)
+    assert out.returncode == 0, out.stderr[-2000:]
+    got = json.loads(out.stdout.strip().splitlines()[-1])
+    assert any(dim for _, dim in got["built"])  # sizes other than the default were asked and built
+    assert {name for name, _ in got["late"]} == {"ffi"}, got["late"]

@@ -9,6 +9,7 @@ recompile). The episode's rules are those of ``episode``.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import functools
 import io
@@ -242,6 +243,25 @@ class _Physics:
         return d.where(~valid, self.start), loss, ovf  # a failed one idles at the start state
 
 
+UNREAD: list = []  # the last warp evaluation outside a trace, kept for settle_at_exit to wait on
+
+
+@functools.cache
+def settle_at_exit() -> None:
+    """Once per process: at exit, wait for the device work still in flight (the arrays alive and the last
+    warp evaluation, even if dropped). A process that ends while a Warp call still runs otherwise hangs
+    in XLA's teardown of its CPU client, whose thread pool then never joins."""
+
+    def settle():
+        for a in [*jax.tree.leaves(UNREAD), *jax.live_arrays()]:
+            try:
+                a.block_until_ready()
+            except Exception:  # noqa: BLE001 - a deleted or failed array: nothing left to wait for
+                pass
+
+    atexit.register(settle)
+
+
 def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworld: int = 1, sizes=None, record=False):
     """episode(genome, world=None) -> (Metrics, overflow bits) of one individual, vmapped over
     ``nworld`` of them (warp sizes its contact pool by it); with ``record`` also the per-step
@@ -253,6 +273,8 @@ def make_episode_fn(mjm: mujoco.MjModel, ep: E.Episode, impl: str = "jax", nworl
         com0 = np.asarray(d0.sensordata[ep.com_adr : ep.com_adr + 3])
     qadr = np.asarray(ep.qadr)  # numpy: a constant of any trace that uses the function
     warp = impl == "warp"
+    if warp:
+        settle_at_exit()
     subtree = W.subtrees(mjm)
     root = W.root_body(mjm)
 
@@ -320,7 +342,10 @@ class MjxBackend:
         return out, jnp.sum(ovf[:n] != 0)
 
     def evaluate(self, genomes: Genome, worlds: W.World | None = None) -> Metrics:
-        return self.evaluate_with_overflow(genomes, worlds)[0]
+        out = self.evaluate_with_overflow(genomes, worlds)[0]
+        if self.impl == "warp" and not isinstance(out.fitness, jax.core.Tracer):
+            UNREAD[:] = [out]  # waited on at exit, read or not
+        return out
 
     def record(self, genome: Genome):
         """(Metrics, Trajectory) of one individual on this backend (connection forces: NaN, the
