@@ -235,7 +235,8 @@ cfg = settings.override(settings.defaults(), {"episode.seconds": 0.15})
 morph, mjm, ep = setup("two_module", cfg)
 built = mjx.build_warp_kernels(mjm, jax.local_devices()[0], mjx.warp_sizes(mjm), strict=True)
 late, unspy = late_loads()
-mjx.MjxBackend(mjm, ep, impl="warp").evaluate(genome.population(jax.random.PRNGKey(0), 4, morph.num, cfg))
+pop = genome.population(jax.random.PRNGKey(0), 4, morph.num, cfg)
+jax.block_until_ready(mjx.MjxBackend(mjm, ep, impl="warp").evaluate(pop))  # Warp launches as the call runs
 print(json.dumps({"built": built, "late": late}), flush=True)
 """
 
